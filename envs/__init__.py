@@ -1,0 +1,1 @@
+"""Environments of plastic-torch. ``envs.hfo`` is the batched Half Field Offense simulator."""

@@ -1,0 +1,152 @@
+"""Throughput and memory benchmarks of the simulator; ``plastic bench`` prints their JSON.
+
+Each record is measured in a fresh subprocess so that its ``peak_rss_mb`` is its own::
+
+    {"name": "sim/limited/random_commands", "num_envs": 4096, "cycles_per_s": ...,
+     "episodes_per_s": ..., "peak_rss_mb": ..., "device": "cpu", "threads": 2}
+
+``cycles_per_s`` counts simulated cycles summed over the batch (B x steps per second).
+Scenarios register themselves in :data:`SCENARIOS`; a scenario builds a simulator and a
+``step()`` closure that advances it by one cycle (auto-resetting ended episodes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+from envs.hfo.params import HFOConfig
+from envs.hfo.simulator import HFOSimulator
+from envs.hfo.state import Commands
+
+__all__ = ["SCENARIOS", "BenchRecord", "register_scenario", "run_record", "run_suite"]
+
+#: A scenario: (batch_size, device, seed) -> (simulator, step function).
+Scenario = Callable[[int, str, int], tuple[HFOSimulator, Callable[[], None]]]
+SCENARIOS: dict[str, Scenario] = {}
+
+
+def register_scenario(name: str) -> Callable[[Scenario], Scenario]:
+    def wrap(fn: Scenario) -> Scenario:
+        SCENARIOS[name] = fn
+        return fn
+
+    return wrap
+
+
+def _random_commands(preset: str) -> Scenario:
+    def build(batch_size: int, device: str, seed: int):
+        config = HFOConfig.preset(preset)
+        sim = HFOSimulator(config, batch_size, device=device, seed=seed, autoreset=True)
+        gen = torch.Generator(device=device).manual_seed(seed + 1)
+        # a pool of pre-drawn random commands, so that drawing them is not what gets measured
+        pool = [Commands.random(batch_size, config.num_players, gen, device) for _ in range(16)]
+        counter = iter(range(1 << 62))
+
+        def step() -> None:
+            sim.step(pool[next(counter) % len(pool)])
+
+        return sim, step
+
+    return build
+
+
+SCENARIOS["sim/limited/random_commands"] = _random_commands("limited")
+SCENARIOS["sim/full/random_commands"] = _random_commands("full")
+
+
+@dataclass
+class BenchRecord:
+    name: str
+    num_envs: int
+    cycles_per_s: float
+    episodes_per_s: float
+    peak_rss_mb: float
+    device: str
+    threads: int
+
+
+def run_record(
+    name: str, batch_size: int, device: str = "cpu", seconds: float = 3.0, seed: int = 0
+) -> BenchRecord:
+    """Measure one scenario in this process: warm up, then step for ``seconds``."""
+    if name not in SCENARIOS:
+        raise KeyError(f"unknown benchmark {name!r}; known: {sorted(SCENARIOS)}")
+    sim, step = SCENARIOS[name](batch_size, device, seed)
+    for _ in range(10):
+        step()
+    _sync(device)
+    steps, ended = 0, 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(10):
+            sim_before = sim.state.cycle
+            step()
+            # an episode restarted by autoreset has a cycle counter that did not grow
+            ended += int((sim.state.cycle <= sim_before).sum())
+        steps += 10
+    _sync(device)
+    elapsed = time.perf_counter() - start
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return BenchRecord(
+        name=name,
+        num_envs=batch_size,
+        cycles_per_s=round(steps * batch_size / elapsed, 1),
+        episodes_per_s=round(ended / elapsed, 1),
+        peak_rss_mb=round(peak_kb / 1024, 1),
+        device=device,
+        threads=torch.get_num_threads(),
+    )
+
+
+def _sync(device: str) -> None:
+    if str(device).startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def run_suite(
+    names: list[str] | None = None,
+    batch_sizes: tuple[int, ...] = (256, 1024, 4096),
+    device: str = "cpu",
+    seconds: float = 3.0,
+    isolate: bool = True,
+) -> list[dict]:
+    """Every (scenario, batch size) record; each in its own subprocess when ``isolate``."""
+    records = []
+    for name in names or sorted(SCENARIOS):
+        if name not in SCENARIOS:
+            raise KeyError(f"unknown benchmark {name!r}; known: {sorted(SCENARIOS)}")
+        for batch in batch_sizes:
+            if isolate:
+                cmd = [sys.executable, "-m", "envs.hfo.bench", "--one", name, str(batch)]
+                cmd += ["--device", device, "--seconds", str(seconds)]
+                out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+                records.append(json.loads(out.strip().splitlines()[-1]))
+            else:
+                records.append(run_record(name, batch, device, seconds).__dict__)
+    return records
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--one", nargs=2, metavar=("NAME", "B"), help="measure one record")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--seconds", type=float, default=3.0)
+    args = parser.parse_args(argv)
+    if args.one:
+        record = run_record(args.one[0], int(args.one[1]), args.device, args.seconds)
+        print(json.dumps(record.__dict__))
+    else:
+        print(json.dumps(run_suite(device=args.device, seconds=args.seconds), indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,141 @@
+"""The ``plastic`` command line: ``plastic <command> [options]``.
+
+Commands (each prints where its outputs went):
+
+* ``bench``  -- simulator throughput and memory, one JSON object of records;
+* ``render`` -- a PNG of a start state and an animated replay (GIF + HTML) of one episode;
+* ``demo``   -- what ``make demo`` runs: a replay and a short benchmark on the limited preset.
+
+Configs: ``--config configs/limited.toml`` (or ``--preset limited``), then ``--set hfo.key=value``
+for any field. The CLI is the only module of ``plastic_torch`` that imports ``envs``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from plastic_torch.config_overrides import apply_overrides
+
+RUNS = Path("runs")
+
+
+def _hfo_config(args: argparse.Namespace):
+    from envs.hfo.params import HFOConfig, load_toml
+
+    doc = load_toml(args.config) if args.config else {"hfo": {"preset": args.preset}}
+    doc = apply_overrides(doc, args.set or [])
+    unknown = sorted(set(doc) - {"hfo"})
+    if unknown:
+        raise ValueError(f"unknown config table(s) {unknown}; allowed: ['hfo']")
+    return HFOConfig.from_dict(doc.get("hfo", {}), where=str(args.config or args.preset))
+
+
+def _add_config_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, help="a TOML experiment config (configs/*.toml)")
+    parser.add_argument("--preset", default="limited", help="HFO preset when no --config is given")
+    parser.add_argument(
+        "--set", action="append", metavar="TABLE.KEY=VALUE", help="override a config field"
+    )
+
+
+def cmd_bench(args: argparse.Namespace) -> None:
+    from envs.hfo.bench import SCENARIOS, run_suite
+
+    names = args.name or sorted(SCENARIOS)
+    sizes = tuple(args.num_envs)
+    records = run_suite(names, sizes, args.device, args.seconds, isolate=not args.in_process)
+    text = json.dumps({"records": records}, indent=1)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+        print(f"wrote {args.out}", file=sys.stderr)
+
+
+def cmd_render(args: argparse.Namespace) -> Path:
+    import torch
+
+    from envs.hfo.referee import sample_start
+    from envs.hfo.render import replay_episode, save_png
+
+    config = _hfo_config(args)
+    out = (
+        args.out
+        or RUNS / "render" / f"{args.preset if not args.config else args.config.stem}__{args.seed}"
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    gen = torch.Generator().manual_seed(args.seed)
+    png = save_png(sample_start(config, 1, gen), out / "start.png")
+    replay = replay_episode(config, seed=args.seed, max_cycles=args.max_cycles)
+    gif = replay.save_gif(out / "replay.gif")
+    html = replay.save_html(out / "replay.html")
+    print(f"start state: {png}\nreplay:      {gif}\n             {html}")
+    return out
+
+
+def cmd_demo(args: argparse.Namespace) -> None:
+    started = time.perf_counter()
+    print("== plastic demo: the limited HFO simulator (random low-level commands) ==")
+    args.config, args.preset, args.set, args.max_cycles = None, "limited", [], None
+    args.out = RUNS / "demo"
+    cmd_render(args)
+    from envs.hfo.bench import run_suite
+
+    records = run_suite(
+        ["sim/limited/random_commands", "sim/full/random_commands"], (1024,), "cpu", 2.0
+    )
+    table = ["| benchmark | B | cycles/s | episodes/s | peak RSS MB |", "|---|---|---|---|---|"]
+    for r in records:
+        table.append(
+            f"| {r['name']} | {r['num_envs']} | {r['cycles_per_s']:,.0f} | "
+            f"{r['episodes_per_s']:,.0f} | {r['peak_rss_mb']:.0f} |"
+        )
+    (args.out / "bench.md").write_text("\n".join(table) + "\n")
+    print("\n".join(table))
+    print(f"benchmark table: {args.out / 'bench.md'}")
+    print(f"done in {time.perf_counter() - started:.0f} s; outputs under {args.out}/")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="plastic", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    bench = sub.add_parser("bench", help="simulator throughput benchmarks (JSON)")
+    bench.add_argument("--name", action="append", help="a benchmark name (repeatable)")
+    bench.add_argument("--num-envs", type=int, nargs="+", default=[256, 1024, 4096])
+    bench.add_argument("--device", default="cpu")
+    bench.add_argument("--seconds", type=float, default=3.0, help="measuring time per record")
+    bench.add_argument("--in-process", action="store_true", help="no subprocess per record")
+    bench.add_argument("--out", type=Path, help="also write the JSON here")
+    bench.set_defaults(func=cmd_bench)
+
+    render = sub.add_parser("render", help="PNG of a start state and a replay of one episode")
+    _add_config_args(render)
+    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--max-cycles", type=int, default=None)
+    render.add_argument("--out", type=Path, default=None, help="output folder")
+    render.set_defaults(func=cmd_render)
+
+    demo = sub.add_parser("demo", help="what `make demo` runs")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    from envs.hfo.params import ConfigError
+
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except (ConfigError, ValueError, KeyError) as err:
+        print(f"plastic {args.command}: error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+if __name__ == "__main__":
+    main()
