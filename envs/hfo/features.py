@@ -1,0 +1,248 @@
+"""The paper's state features for the ad hoc agent (offense player 0), batched over episodes.
+
+Barrett & Stone (AAAI 2015), section "State": the agent's X, Y, orientation, goal opening angle
+and distance to its closest opponent; then, for each teammate i (the other offense players,
+ordered by distance from the agent, nearest first, ties by index), teammate i's goal opening
+angle, the distance from teammate i to its closest opponent and the pass opening angle from the
+agent to teammate i. Open angles come from :mod:`envs.hfo.geometry` (HFO's feature extractor).
+
+Two named feature sets (:data:`FEATURE_SETS`):
+
+======== ========== ================================================================ =========
+name     count      per teammate block                                               preset
+======== ========== ================================================================ =========
+"paper"  5 + 3T     goal angle, distance to opponent, pass angle                     limited
+"hfo"    5 + 5T     x, y, goal angle, distance to opponent, pass angle               full
+======== ========== ================================================================ =========
+
+"paper" gives the paper's 8 features in limited HFO (T = 1). The paper's 20 features for full HFO
+(T = 3) are not 5 + 3T; adding each teammate's x and y, as HFO's high-level feature set does,
+gives 5 + 5T = 20 ("hfo"). :data:`PRESET_FEATURE_SETS` maps the HFO presets to these.
+
+Values are noiseless full state (HFO ``--fullstate``), kept raw (metres, degrees) and normalised
+like HFO to [-1, 1] (clamped) over fixed ranges: x over the half field [0, 52.5], y over
+[-34, 34], orientation over [-180, 180], goal angles over [0, 180], pass angles over [0, 90],
+distances over [0, hypot(52.5, 68)] (the longest distance on the half field). With no defenders
+the distance to the closest opponent is that maximum and the open angles are wholly free.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from envs.hfo.geometry import PASS_CONE, goal_opening_angle, pass_opening_angle
+from envs.hfo.params import ServerParams
+from envs.hfo.state import WorldState
+
+__all__ = [
+    "AGENT_FIELDS",
+    "FEATURE_SETS",
+    "PRESET_FEATURE_SETS",
+    "TEAMMATE_FIELDS",
+    "FeatureSet",
+    "Features",
+    "compute_features",
+    "feature_bounds",
+    "feature_names",
+    "get_feature_set",
+    "normalize",
+    "num_features",
+]
+
+AGENT_FIELDS = ("x", "y", "orientation", "goal_angle", "opponent_dist")
+"""Fields available for the agent itself."""
+TEAMMATE_FIELDS = ("x", "y", "orientation", "goal_angle", "opponent_dist", "pass_angle")
+"""Fields available per teammate (``pass_angle``: from the agent to that teammate)."""
+
+
+@dataclass(frozen=True)
+class FeatureSet:
+    """Which fields make up a feature vector: the agent's, then one block per teammate."""
+
+    name: str
+    """Name used in configs and checkpoints."""
+    agent_fields: tuple[str, ...]
+    """The agent's own fields, in order (a subset of :data:`AGENT_FIELDS`)."""
+    teammate_fields: tuple[str, ...]
+    """Each teammate's block, in order (a subset of :data:`TEAMMATE_FIELDS`)."""
+    description: str = ""
+    """One line for the README and the config docs."""
+
+    def __post_init__(self) -> None:
+        for fields, allowed, what in (
+            (self.agent_fields, AGENT_FIELDS, "agent"),
+            (self.teammate_fields, TEAMMATE_FIELDS, "teammate"),
+        ):
+            unknown = [f for f in fields if f not in allowed]
+            if unknown:
+                raise ValueError(
+                    f"feature set {self.name!r}: unknown {what} field(s) {unknown}; "
+                    f"allowed: {list(allowed)}"
+                )
+
+    def num_features(self, num_teammates: int) -> int:
+        return len(self.agent_fields) + num_teammates * len(self.teammate_fields)
+
+
+FEATURE_SETS: dict[str, FeatureSet] = {
+    "paper": FeatureSet(
+        "paper",
+        AGENT_FIELDS,
+        ("goal_angle", "opponent_dist", "pass_angle"),
+        "the paper's list, 5 + 3T (8 in limited HFO)",
+    ),
+    "hfo": FeatureSet(
+        "hfo",
+        AGENT_FIELDS,
+        ("x", "y", "goal_angle", "opponent_dist", "pass_angle"),
+        "the paper's list plus each teammate's x, y (HFO high-level), 5 + 5T (20 in full HFO)",
+    ),
+}
+
+PRESET_FEATURE_SETS: dict[str, str] = {
+    "limited": "paper",
+    "full": "hfo",
+    "hfo_later": "paper",
+    "full_hfo_later": "hfo",
+}
+"""The feature set each HFO preset (:data:`envs.hfo.params.PRESETS`) uses by default."""
+
+
+@dataclass(frozen=True)
+class Features:
+    """The features of B episodes."""
+
+    raw: torch.Tensor  # [B, F] metres and degrees
+    normalized: torch.Tensor  # [B, F] in [-1, 1]
+    teammate_order: torch.Tensor  # [B, T] int64 offense indices (1 .. T) of the teammates in order
+
+
+def get_feature_set(feature_set: str | FeatureSet) -> FeatureSet:
+    """The :class:`FeatureSet` named ``feature_set`` (a FeatureSet is returned as it is).
+
+    Raises:
+        ValueError: the name is not in :data:`FEATURE_SETS`.
+    """
+    if isinstance(feature_set, FeatureSet):
+        return feature_set
+    if feature_set not in FEATURE_SETS:
+        raise ValueError(f"unknown feature set {feature_set!r}; allowed: {sorted(FEATURE_SETS)}")
+    return FEATURE_SETS[feature_set]
+
+
+def feature_names(feature_set: str | FeatureSet, num_teammates: int) -> list[str]:
+    """Names of the features in order: ``agent_<field>``, then ``teammate<i>_<field>``."""
+    spec = get_feature_set(feature_set)
+    names = [f"agent_{f}" for f in spec.agent_fields]
+    for i in range(num_teammates):
+        names += [f"teammate{i}_{f}" for f in spec.teammate_fields]
+    return names
+
+
+def num_features(feature_set: str | FeatureSet, num_teammates: int) -> int:
+    """How many features ``feature_set`` gives with ``num_teammates`` teammates."""
+    return get_feature_set(feature_set).num_features(num_teammates)
+
+
+def _field_ranges(server: ServerParams) -> dict[str, tuple[float, float]]:
+    """(low, high) of each field's normalisation range (raw units)."""
+    half_len, half_wid = server.pitch_length / 2, server.pitch_width / 2
+    return {
+        "x": (0.0, half_len),
+        "y": (-half_wid, half_wid),
+        "orientation": (-180.0, 180.0),
+        "goal_angle": (0.0, 180.0),
+        "opponent_dist": (0.0, math.hypot(half_len, server.pitch_width)),
+        "pass_angle": (0.0, 2.0 * PASS_CONE),
+    }
+
+
+def feature_bounds(
+    feature_set: str | FeatureSet, num_teammates: int, server: ServerParams | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The raw values that map to -1 and +1, each ``[F]`` (float32, CPU)."""
+    spec = get_feature_set(feature_set)
+    ranges = _field_ranges(server or ServerParams())
+    fields = list(spec.agent_fields) + list(spec.teammate_fields) * num_teammates
+    bounds = torch.tensor([ranges[f] for f in fields], dtype=torch.float32).reshape(-1, 2)
+    return bounds[:, 0], bounds[:, 1]
+
+
+def normalize(
+    raw: torch.Tensor,
+    feature_set: str | FeatureSet,
+    num_teammates: int,
+    server: ServerParams | None = None,
+) -> torch.Tensor:
+    """Raw features ``[..., F]`` -> ``[..., F]`` in [-1, 1], clamped (HFO's normalisation)."""
+    low, high = feature_bounds(feature_set, num_teammates, server)
+    low, high = low.to(raw), high.to(raw)
+    return (2.0 * (raw - low) / (high - low) - 1.0).clamp(-1.0, 1.0)
+
+
+def compute_features(
+    state: WorldState, feature_set: str | FeatureSet = "paper", server: ServerParams | None = None
+) -> Features:
+    """The ad hoc agent's (offense player 0) features in every episode.
+
+    Args:
+        state: B episodes; the teammates are offense players 1 .. num_offense - 1.
+        feature_set: a name in :data:`FEATURE_SETS` or a :class:`FeatureSet`.
+        server: field dimensions (rcssserver defaults when None).
+
+    Returns:
+        :class:`Features` with ``F = num_features(feature_set, num_offense - 1)`` columns.
+    """
+    spec = get_feature_set(feature_set)
+    server = server or ServerParams()
+    num_teammates = state.num_offense - 1
+    offense = state.player_pos[:, : state.num_offense]  # [B, 1 + T, 2]
+    opponents = state.player_pos[:, state.num_offense :]  # [B, O, 2]
+    agent = offense[:, 0]  # [B, 2]
+
+    # teammates by distance from the agent (a stable sort keeps ties in index order)
+    rel = offense[:, 1:] - agent[:, None]  # [B, T, 2]
+    _, order = torch.sort(torch.hypot(rel[..., 0], rel[..., 1]), dim=1, stable=True)  # [B, T]
+    teammate_order = order + 1
+    body = state.body[:, : state.num_offense]  # [B, 1 + T]
+    mates = offense.gather(1, teammate_order[..., None].expand(-1, -1, 2))  # [B, T, 2]
+    mates_body = body.gather(1, teammate_order)  # [B, T]
+    points = torch.cat((agent[:, None], mates), dim=1)  # [B, 1 + T, 2] agent, then teammates
+
+    goal = goal_opening_angle(points, opponents, server)  # [B, 1 + T]
+    if opponents.shape[1] > 0:
+        diff = points[:, :, None] - opponents[:, None]  # [B, 1 + T, O, 2]
+        opp_dist = torch.hypot(diff[..., 0], diff[..., 1]).amin(dim=-1)  # [B, 1 + T]
+    else:
+        max_dist = _field_ranges(server)["opponent_dist"][1]
+        opp_dist = torch.full(points.shape[:2], max_dist, dtype=points.dtype, device=points.device)
+    pass_angle = pass_opening_angle(agent, mates, opponents)  # [B, T]
+
+    agent_values = {
+        "x": agent[:, 0],
+        "y": agent[:, 1],
+        "orientation": body[:, 0],
+        "goal_angle": goal[:, 0],
+        "opponent_dist": opp_dist[:, 0],
+    }  # each [B]
+    mate_values = {
+        "x": mates[..., 0],
+        "y": mates[..., 1],
+        "orientation": mates_body,
+        "goal_angle": goal[:, 1:],
+        "opponent_dist": opp_dist[:, 1:],
+        "pass_angle": pass_angle,
+    }  # each [B, T]
+    dtype, batch = points.dtype, state.batch_size
+    head = [agent_values[f].to(dtype)[:, None] for f in spec.agent_fields]  # [B, 1] each
+    block = [mate_values[f].to(dtype)[..., None] for f in spec.teammate_fields]  # [B, T, 1] each
+    block = torch.cat(block, dim=-1) if block else points.new_zeros(batch, num_teammates, 0)
+    raw = torch.cat((*head, block.flatten(1)), dim=1)  # [B, A + T K], teammate-major
+    return Features(
+        raw=raw,
+        normalized=normalize(raw, spec, num_teammates, server),
+        teammate_order=teammate_order,
+    )
