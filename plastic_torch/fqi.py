@@ -1,0 +1,320 @@
+"""Fitted Q Iteration (Ernst, Geurts & Wehenkel 2005) over stored SMDP transitions.
+
+Each iteration k computes, for every stored sample ``(s, a, r, s', tau, done, legal')``, the
+target ``y = r + gamma**tau * max_{a' legal at s'} Q_k(s', a')`` (no bootstrap after a terminal,
+nor when no action is legal at s'), then refits Q on ``(s, a, y)`` for ``epochs`` shuffled passes
+of minibatches. ``tau`` is the number of cycles the option lasted, so a decision that took three
+cycles is discounted by ``gamma**3``: an SMDP Bellman backup (Sutton, Precup & Singh 1999).
+
+The fit is warm-started: iteration k+1 continues from Q_k, as in the paper ("this estimate is
+iteratively improved by looping over the stored samples"), rather than refitting from scratch.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, fields
+from typing import TYPE_CHECKING
+
+import torch
+from torch import Tensor
+from tqdm.auto import trange
+
+from plastic_torch.q_function import QConfig, QFunction, masked_max
+
+if TYPE_CHECKING:
+    from torch.utils.tensorboard import SummaryWriter
+
+
+@dataclass
+class FQIConfig:
+    """Fitted Q Iteration settings."""
+
+    iterations: int = 30
+    """Bellman backups (target recomputations); at least the task's horizon in decisions."""
+    epochs: int = 1
+    """Passes over the samples per iteration when refitting Q on the targets."""
+    batch_size: int = 1024
+    """Samples per fit_step."""
+    lr: float | None = None
+    """Step size of fit_step; None uses the Q head's default (QConfig.lr)."""
+    gamma: float = 0.99
+    """Discount per cycle; a sample that lasted tau cycles is discounted by gamma**tau."""
+    seed: int = 0
+    """Seed of the minibatch shuffling and of the probe-state choice."""
+    device: str = "cpu"
+    """Device the samples and Q live on during fitting ("cpu", "cuda", "cuda:1", ...)."""
+    probe_size: int = 256
+    """Fixed non-terminal next states whose mean greedy value is logged as fqi/probe_value."""
+    eval_batch_size: int = 65536
+    """Rows per chunk when evaluating Q over all samples (bounds memory)."""
+    cache_encoding: bool = True
+    """Encode every s and s' once (linear head: 2 x 4 B x n_active per sample); False: per batch."""
+    progress: bool = True
+    """Show a tqdm progress bar over iterations."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field with an impossible value."""
+        for name in ("iterations", "epochs", "batch_size", "eval_batch_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"FQIConfig.{name} must be an integer >= 1, got {value!r}")
+        if self.probe_size < 0:
+            raise ValueError(f"FQIConfig.probe_size must be >= 0, got {self.probe_size}")
+        if self.lr is not None and not self.lr > 0:
+            raise ValueError(f"FQIConfig.lr must be > 0 or None, got {self.lr}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"FQIConfig.gamma must lie in [0, 1], got {self.gamma}")
+
+    def to_dict(self) -> dict:
+        """A JSON-serialisable dict that :meth:`from_dict` reads back."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> FQIConfig:
+        """Builds a config from a dict, rejecting unknown keys by name."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"FQIConfig: unknown key(s) {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+
+@dataclass
+class Transitions:
+    """N stored SMDP samples, every tensor with the sample index first."""
+
+    state: Tensor
+    """s [N, F] float features at the decision."""
+    action: Tensor
+    """a [N] int64, the option taken."""
+    reward: Tensor
+    """r [N] float, reward summed over the option's cycles (undiscounted within the option)."""
+    next_state: Tensor
+    """s' [N, F] float features at the next decision (anything finite after a terminal)."""
+    tau: Tensor
+    """[N] cycles the option lasted (>= 0)."""
+    done: Tensor
+    """[N] bool, the episode ended during the option (no bootstrap)."""
+    legal_next: Tensor
+    """[N, A] bool, the actions legal at s' (e.g. on-ball vs off-ball options)."""
+
+    def validate(self) -> None:
+        """Raises ValueError on a wrong shape, dtype or value, naming the field."""
+        s = self.state
+        if s.dim() != 2:
+            raise ValueError(f"Transitions.state must be [N, F], got {tuple(s.shape)}")
+        n, f = s.shape
+        if self.legal_next.dim() != 2 or self.legal_next.shape[0] != n:
+            raise ValueError(
+                f"Transitions.legal_next must be [N={n}, A], got {tuple(self.legal_next.shape)}"
+            )
+        expected = {
+            "action": (n,),
+            "reward": (n,),
+            "next_state": (n, f),
+            "tau": (n,),
+            "done": (n,),
+        }
+        for name, shape in expected.items():
+            got = tuple(getattr(self, name).shape)
+            if got != shape:
+                raise ValueError(f"Transitions.{name} must have shape {list(shape)}, got {got}")
+        if self.done.dtype != torch.bool or self.legal_next.dtype != torch.bool:
+            raise ValueError("Transitions.done and Transitions.legal_next must be bool tensors")
+        if self.action.dtype not in (torch.int64, torch.int32):
+            raise ValueError(f"Transitions.action must be integer, got {self.action.dtype}")
+        a = self.num_actions
+        if n and (self.action.min() < 0 or self.action.max() >= a):
+            raise ValueError(f"Transitions.action must lie in [0, {a}) (legal_next has {a})")
+        if n and self.tau.min() < 0:
+            raise ValueError("Transitions.tau must be >= 0 (cycles elapsed)")
+        for name in ("state", "reward", "next_state"):
+            if not torch.isfinite(getattr(self, name)).all():
+                raise ValueError(f"Transitions.{name} holds NaN or infinite values")
+
+    def __len__(self) -> int:
+        return self.state.shape[0]
+
+    @property
+    def num_features(self) -> int:
+        """F, the feature width."""
+        return self.state.shape[1]
+
+    @property
+    def num_actions(self) -> int:
+        """A, the number of actions (columns of legal_next)."""
+        return self.legal_next.shape[1]
+
+    def to(self, device: torch.device | str) -> Transitions:
+        """A copy on ``device`` (actions as int64, rewards and tau as float32)."""
+        return Transitions(
+            state=self.state.to(device),
+            action=self.action.to(device, torch.int64),
+            reward=self.reward.to(device, torch.float32),
+            next_state=self.next_state.to(device),
+            tau=self.tau.to(device, torch.float32),
+            done=self.done.to(device),
+            legal_next=self.legal_next.to(device),
+        )
+
+
+def discount(gamma: float, tau: Tensor) -> Tensor:
+    """gamma**tau [N] for option durations tau [N] (cycles)."""
+    return torch.pow(torch.as_tensor(gamma, dtype=torch.float32, device=tau.device), tau.float())
+
+
+def bellman_targets(
+    q_next: Tensor,
+    reward: Tensor,
+    tau: Tensor,
+    done: Tensor,
+    legal_next: Tensor,
+    gamma: float,
+) -> Tensor:
+    """SMDP Bellman targets ``r + gamma**tau * max_{a' legal} Q(s', a')``.
+
+    The bootstrap term is 0 where ``done`` or where no action is legal at s'.
+
+    Args:
+        q_next: Q(s', .) [N, A].
+        reward: r [N].
+        tau: cycles elapsed [N].
+        done: episode ended [N] bool.
+        legal_next: legal actions at s' [N, A] bool.
+        gamma: discount per cycle.
+
+    Returns:
+        Targets [N] (float32).
+    """
+    best, _ = masked_max(q_next.float(), legal_next)  # [N], -inf where nothing is legal
+    bootstrap = torch.where(done | ~legal_next.any(dim=1), torch.zeros_like(best), best)  # [N]
+    return reward.float() + discount(gamma, tau) * bootstrap
+
+
+@torch.no_grad()
+def _evaluate(q: QFunction, inputs: Tensor, encoded: bool, chunk: int) -> Tensor:
+    """Q values [N, A] of all N inputs (encoded or raw features), chunk rows at a time."""
+    parts = []
+    for i in range(0, inputs.shape[0], chunk):
+        block = inputs[i : i + chunk]
+        parts.append(q.q_values_encoded(block) if encoded else q.q_values(block))
+    return torch.cat(parts) if parts else torch.zeros(0, q.num_actions, device=inputs.device)
+
+
+@torch.no_grad()
+def _encode_all(q: QFunction, x: Tensor, chunk: int) -> Tensor:
+    return torch.cat([q.encode(x[i : i + chunk]) for i in range(0, x.shape[0], chunk)])
+
+
+def _choose_probes(
+    data: Transitions, size: int, generator: torch.Generator
+) -> tuple[Tensor, Tensor]:
+    """Up to ``size`` random non-terminal next states with a legal action, and their masks."""
+    ok = (~data.done & data.legal_next.any(dim=1)).nonzero().squeeze(1).cpu()
+    pick = ok[torch.randperm(ok.numel(), generator=generator)[:size]].to(data.state.device)
+    return data.next_state[pick], data.legal_next[pick]
+
+
+def fitted_q_iteration(
+    data: Transitions,
+    q: QFunction | QConfig,
+    config: FQIConfig | None = None,
+    writer: SummaryWriter | None = None,
+    probe_states: Tensor | None = None,
+    probe_legal: Tensor | None = None,
+) -> tuple[QFunction, list[dict]]:
+    """Runs Fitted Q Iteration on stored transitions.
+
+    Args:
+        data: the samples (validated here).
+        q: a Q function to continue from, or a QConfig to build a fresh one (sized from data).
+        config: FQI settings (defaults when None).
+        writer: optional tensorboard writer; per iteration it gets ``fqi/bellman_residual``,
+            ``fqi/mean_q``, ``fqi/probe_value`` and ``fqi/fit_loss``.
+        probe_states: fixed states [P, F] whose mean greedy value is tracked; by default
+            ``config.probe_size`` non-terminal next states drawn from the data with the seed.
+        probe_legal: legal actions [P, A] at the probe states (default: all legal).
+
+    Returns:
+        The fitted Q (on ``config.device``) and one dict per iteration with ``iteration``,
+        ``bellman_residual`` (RMS of y - Q(s, a) before the refit: 0 at the fixed point of a
+        deterministic task, the spread of the targets for a stochastic one), ``mean_q`` (mean
+        Q(s, a) over samples after the refit), ``probe_value``, ``fit_loss`` (mean minibatch MSE
+        during the refit) and ``seconds``.
+    """
+    config = FQIConfig() if config is None else config
+    config.validate()
+    data.validate()
+    device = torch.device(config.device)
+    data = data.to(device)
+    if isinstance(q, QConfig):
+        q = q.build(data.num_features, data.num_actions)
+    if (q.num_features, q.num_actions) != (data.num_features, data.num_actions):
+        raise ValueError(
+            f"Q function takes {q.num_features} features and {q.num_actions} actions, but the "
+            f"data has {data.num_features} features and {data.num_actions} actions"
+        )
+    q = q.to(device)
+    lr = q.config.default_lr if config.lr is None else config.lr
+    generator = torch.Generator().manual_seed(config.seed)
+
+    if probe_states is None:
+        probe_states, probe_legal = _choose_probes(data, config.probe_size, generator)
+    probe_states = probe_states.to(device)
+    if probe_legal is None:
+        probe_legal = torch.ones(probe_states.shape[0], q.num_actions, dtype=torch.bool)
+    probe_legal = probe_legal.to(device)
+
+    chunk = config.eval_batch_size
+    encoded = config.cache_encoding
+    phi = _encode_all(q, data.state, chunk) if encoded else data.state
+    phi_next = _encode_all(q, data.next_state, chunk) if encoded else data.next_state
+    n = len(data)
+    history: list[dict] = []
+    bar = trange(config.iterations, desc="fqi", disable=not config.progress, leave=False)
+    for it in bar:
+        start = time.perf_counter()
+        q_next = _evaluate(q, phi_next, encoded, chunk)  # [N, A]
+        y = bellman_targets(q_next, data.reward, data.tau, data.done, data.legal_next, config.gamma)
+        q_sa = _evaluate(q, phi, encoded, chunk).gather(1, data.action[:, None]).squeeze(1)
+        residual = (y - q_sa).square().mean().sqrt() if n else torch.zeros(())
+
+        loss_sum = torch.zeros((), device=device)
+        steps = 0
+        for _ in range(config.epochs):
+            order = torch.randperm(n, generator=generator).to(device)
+            for i in range(0, n, config.batch_size):
+                idx = order[i : i + config.batch_size]
+                if encoded:
+                    loss = q.fit_step_encoded(phi[idx], data.action[idx], y[idx], lr)
+                else:
+                    loss = q.fit_step(phi[idx], data.action[idx], y[idx], lr)
+                loss_sum = loss_sum + loss
+                steps += 1
+
+        q_sa = _evaluate(q, phi, encoded, chunk).gather(1, data.action[:, None]).squeeze(1)
+        probe = masked_max(_evaluate(q, probe_states, False, chunk), probe_legal)[0]
+        record = {
+            "iteration": it,
+            "bellman_residual": float(residual),
+            "mean_q": float(q_sa.mean()) if n else math.nan,
+            "probe_value": float(probe.mean()) if probe.numel() else math.nan,
+            "fit_loss": float(loss_sum) / max(steps, 1),
+            "seconds": time.perf_counter() - start,
+        }
+        if not (math.isfinite(record["bellman_residual"]) and math.isfinite(record["mean_q"])):
+            raise RuntimeError(
+                f"FQI diverged at iteration {it}: Q is no longer finite. Lower FQIConfig.lr or "
+                f"batch_size, or (linear head) set QConfig.visit_normalized=True"
+            )
+        history.append(record)
+        bar.set_postfix(residual=f"{record['bellman_residual']:.4g}")
+        if writer is not None:
+            for key in ("bellman_residual", "mean_q", "probe_value", "fit_loss"):
+                writer.add_scalar(f"fqi/{key}", record[key], it)
+    return q, history

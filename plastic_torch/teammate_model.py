@@ -1,0 +1,287 @@
+"""Nearest-neighbour teammate models (PLASTIC-Policy, Barrett & Stone 2015, §4.2).
+
+One model per teammate type stores M transitions: the matching features S [M, D] of the state
+at a decision, and the teammates' states before X [M, K] and after X' [M, K] the decision step
+(K components, e.g. x, y and body angle per teammate). For a running episode in state s with
+teammates x that then moved to x':
+
+1. ``nearest``: the stored row n closest to s in Euclidean distance (``torch.cdist``, chunked over
+   the store so memory stays at [B, chunk_size] whatever M is);
+2. ``predict``: x_hat = x + (X'[n] - X[n]), the neighbour's displacement applied to the current
+   teammates (angles wrapped to [-180, 180));
+3. ``likelihood``: ``P = prod_k exp(-0.5 (err_k / sigma_k)^2)``, err = x' - x_hat (angle errors
+   wrapped to [-180, 180)), sigma = 4.0 m for distance/position components and 40 deg for
+   orientations (the paper's values).
+
+P is the product of normal densities each divided by its peak value ``1 / (sigma sqrt(2 pi))``,
+i.e. each factor is 1 for a perfect prediction and decays like a Gaussian; so P lies in [0, 1]
+and PLASTIC's loss ``1 - P`` lies in [0, 1] as its bounded-loss update needs. This rescaling only
+multiplies every model's density by the same constant (for equal K and sigmas), so it keeps the
+models' ranking while making the loss bounded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import Tensor, nn
+
+DISTANCE_SIGMA = 4.0  # metres, the paper's noise model for distance differences
+ANGLE_SIGMA = 40.0  # degrees, the paper's noise model for orientation differences
+CDIST_MODES = (
+    "donot_use_mm_for_euclid_dist",
+    "use_mm_for_euclid_dist_if_necessary",
+    "use_mm_for_euclid_dist",
+)
+
+
+@dataclass
+class TeammateModelConfig:
+    """Settings of a nearest-neighbour teammate model."""
+
+    capacity: int | None = None
+    """Most transitions kept; fit() keeps a uniform random subset beyond it (None: keep all)."""
+    chunk_size: int = 8192
+    """Stored rows compared per cdist call (memory ~ 4 B x queries x chunk_size bytes)."""
+    distance_sigma: float = DISTANCE_SIGMA
+    """Noise scale of distance/position components (metres)."""
+    angle_sigma: float = ANGLE_SIGMA
+    """Noise scale of orientation components (degrees)."""
+    seed: int = 0
+    """Seed of the capacity subsampling."""
+    compute_mode: str = "donot_use_mm_for_euclid_dist"
+    """torch.cdist mode; the default is exact per pair, so any chunk size gives the same result."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field with an impossible value."""
+        if self.capacity is not None and self.capacity < 1:
+            raise ValueError(
+                f"TeammateModelConfig.capacity must be >= 1 or None, got {self.capacity}"
+            )
+        if self.chunk_size < 1:
+            raise ValueError(f"TeammateModelConfig.chunk_size must be >= 1, got {self.chunk_size}")
+        for name in ("distance_sigma", "angle_sigma"):
+            if not getattr(self, name) > 0:
+                raise ValueError(
+                    f"TeammateModelConfig.{name} must be > 0, got {getattr(self, name)}"
+                )
+        if self.compute_mode not in CDIST_MODES:
+            raise ValueError(
+                f"TeammateModelConfig.compute_mode must be one of {CDIST_MODES}, "
+                f"got {self.compute_mode!r}"
+            )
+
+    def to_dict(self) -> dict:
+        """A JSON-serialisable dict."""
+        return asdict(self)
+
+
+def wrap_degrees(angle: Tensor) -> Tensor:
+    """Angles in degrees wrapped to [-180, 180)."""
+    wrapped = torch.remainder(angle + 180.0, 360.0) - 180.0
+    return torch.where(wrapped >= 180.0, wrapped - 360.0, wrapped)  # guards rounding to 360
+
+
+def component_difference(a: Tensor, b: Tensor, is_angle: Tensor) -> Tensor:
+    """a - b [..., K], with the orientation components (is_angle [K]) wrapped to [-180, 180)."""
+    diff = a - b
+    return torch.where(is_angle, wrap_degrees(diff), diff)
+
+
+def gaussian_log_score(err: Tensor, sigma: Tensor) -> Tensor:
+    """sum_k -0.5 (err_k / sigma_k)^2 over the last dim: log of the peak-normalised density."""
+    return -0.5 * (err / sigma).square().sum(dim=-1)
+
+
+class NearestNeighborModel(nn.Module):
+    """Nearest-neighbour model of one teammate type; the store lives in buffers.
+
+    Buffers (all in the state_dict): ``states`` [M, D], ``before`` [M, K], ``after`` [M, K],
+    ``is_angle`` [K] bool and ``sigma`` [K] (per-component noise scale). Save with
+    ``torch.save(model.state_dict(), path)``; load with
+    ``NearestNeighborModel.from_state_dict(torch.load(path, weights_only=True))``.
+
+    Args:
+        state_dim: D, width of the matching features.
+        is_angle: [K] bool (or a list), True where a teammate component is an orientation in
+            degrees, False where it is a distance or position in metres.
+        config: settings (defaults when None).
+    """
+
+    def __init__(
+        self,
+        state_dim: int,
+        is_angle: Tensor | list[bool],
+        config: TeammateModelConfig | None = None,
+    ) -> None:
+        super().__init__()
+        self.config = TeammateModelConfig() if config is None else config
+        self.config.validate()
+        is_angle = torch.as_tensor(is_angle, dtype=torch.bool)
+        if state_dim < 1 or is_angle.dim() != 1 or is_angle.numel() < 1:
+            raise ValueError(
+                f"state_dim must be >= 1 and is_angle a non-empty [K] mask, got state_dim="
+                f"{state_dim}, is_angle shape {tuple(is_angle.shape)}"
+            )
+        k = is_angle.numel()
+        sigma = torch.where(
+            is_angle,
+            torch.tensor(self.config.angle_sigma),
+            torch.tensor(self.config.distance_sigma),
+        )
+        self.register_buffer("is_angle", is_angle)  # [K]
+        self.register_buffer("sigma", sigma.float())  # [K]
+        self.register_buffer("states", torch.zeros(0, state_dim))  # [M, D]
+        self.register_buffer("before", torch.zeros(0, k))  # [M, K]
+        self.register_buffer("after", torch.zeros(0, k))  # [M, K]
+
+    @property
+    def state_dim(self) -> int:
+        """D, width of the matching features."""
+        return self.states.shape[1]
+
+    @property
+    def teammate_dim(self) -> int:
+        """K, teammate components per transition."""
+        return self.is_angle.numel()
+
+    def __len__(self) -> int:
+        return self.states.shape[0]
+
+    @classmethod
+    def empty(
+        cls,
+        num_stored: int,
+        state_dim: int,
+        teammate_dim: int,
+        config: TeammateModelConfig | None = None,
+    ) -> NearestNeighborModel:
+        """A model with zero-filled buffers of the given sizes, ready for ``load_state_dict``."""
+        model = cls(state_dim, torch.zeros(teammate_dim, dtype=torch.bool), config)
+        model.states = torch.zeros(num_stored, state_dim)
+        model.before = torch.zeros(num_stored, teammate_dim)
+        model.after = torch.zeros(num_stored, teammate_dim)
+        return model
+
+    @classmethod
+    def from_state_dict(
+        cls, state_dict: dict[str, Tensor], config: TeammateModelConfig | None = None
+    ) -> NearestNeighborModel:
+        """Rebuilds a model from a saved state_dict, reading the sizes from its tensors."""
+        missing = sorted({"states", "before", "after", "is_angle", "sigma"} - set(state_dict))
+        if missing:
+            raise ValueError(f"not a NearestNeighborModel state_dict: missing {missing}")
+        m, d = state_dict["states"].shape
+        model = cls.empty(m, d, state_dict["is_angle"].numel(), config)
+        model.load_state_dict(state_dict)
+        return model
+
+    def fit(self, states: Tensor, before: Tensor, after: Tensor) -> NearestNeighborModel:
+        """Replaces the store with these transitions (a seeded uniform subset past capacity).
+
+        Args:
+            states: matching features [M, D].
+            before: teammates' states at the decision [M, K].
+            after: teammates' states at the next decision [M, K].
+
+        Returns:
+            self.
+        """
+        m = states.shape[0]
+        if states.dim() != 2 or states.shape[1] != self.state_dim:
+            raise ValueError(f"states must be [M, {self.state_dim}], got {tuple(states.shape)}")
+        for name, t in (("before", before), ("after", after)):
+            if t.shape != (m, self.teammate_dim):
+                raise ValueError(
+                    f"{name} must be [{m}, {self.teammate_dim}] to match states, "
+                    f"got {tuple(t.shape)}"
+                )
+        cap = self.config.capacity
+        if cap is not None and m > cap:
+            generator = torch.Generator().manual_seed(self.config.seed)
+            keep = torch.randperm(m, generator=generator)[:cap].sort().values.to(states.device)
+            states, before, after = states[keep], before[keep], after[keep]
+        device = self.sigma.device
+        self.states = states.to(device, torch.float32).contiguous()
+        self.before = before.to(device, torch.float32).contiguous()
+        self.after = after.to(device, torch.float32).contiguous()
+        return self
+
+    def _check_query(self, s: Tensor, *teammates: Tensor) -> None:
+        if len(self) == 0:
+            raise ValueError("the teammate model stores no transitions; call fit() first")
+        if s.dim() != 2 or s.shape[1] != self.state_dim:
+            raise ValueError(f"query states must be [B, {self.state_dim}], got {tuple(s.shape)}")
+        for t in teammates:
+            if t.shape != (s.shape[0], self.teammate_dim):
+                raise ValueError(
+                    f"teammate states must be [{s.shape[0]}, {self.teammate_dim}], "
+                    f"got {tuple(t.shape)}"
+                )
+
+    @torch.no_grad()
+    def nearest(self, s: Tensor) -> tuple[Tensor, Tensor]:
+        """Nearest stored state of each query.
+
+        Args:
+            s: query states [B, D].
+
+        Returns:
+            index [B] (int64 rows of the store; the lowest index among exact ties) and
+            Euclidean distance [B].
+        """
+        self._check_query(s)
+        s = s.to(self.states.device, self.states.dtype)
+        best_dist = torch.full((s.shape[0],), float("inf"), device=s.device)  # [B]
+        best_idx = torch.zeros(s.shape[0], dtype=torch.int64, device=s.device)  # [B]
+        step = self.config.chunk_size
+        for start in range(0, len(self), step):
+            d = torch.cdist(
+                s, self.states[start : start + step], compute_mode=self.config.compute_mode
+            )  # [B, C]
+            dist, idx = d.min(dim=1)
+            better = dist < best_dist  # strict: earlier chunks win ties, like one argmin
+            best_dist = torch.where(better, dist, best_dist)
+            best_idx = torch.where(better, idx + start, best_idx)
+        return best_idx, best_dist
+
+    def displacement(self, index: Tensor) -> Tensor:
+        """Stored teammate displacements X'[index] - X[index] [B, K] (angles wrapped)."""
+        return component_difference(self.after[index], self.before[index], self.is_angle)
+
+    @torch.no_grad()
+    def predict(self, s: Tensor, x: Tensor) -> Tensor:
+        """Predicted teammates' next state x + (X'[nn] - X[nn]) [B, K] (angles wrapped).
+
+        Args:
+            s: query states [B, D].
+            x: the teammates' current states [B, K].
+        """
+        self._check_query(s, x)
+        index, _ = self.nearest(s)
+        x = x.to(self.states.device, torch.float32)
+        moved = x + self.displacement(index)  # [B, K]
+        return torch.where(self.is_angle, wrap_degrees(moved), moved)
+
+    @torch.no_grad()
+    def log_likelihood(self, s: Tensor, x: Tensor, x_next: Tensor) -> Tensor:
+        """log P [B] of the observed teammates' next state (see :meth:`likelihood`)."""
+        self._check_query(s, x, x_next)
+        x_hat = self.predict(s, x)  # [B, K]
+        err = component_difference(x_next.to(x_hat.device, torch.float32), x_hat, self.is_angle)
+        return gaussian_log_score(err, self.sigma)
+
+    @torch.no_grad()
+    def likelihood(self, s: Tensor, x: Tensor, x_next: Tensor) -> Tensor:
+        """P [B] in [0, 1]: prod_k exp(-0.5 (err_k / sigma_k)^2), err = x_next - predict(s, x).
+
+        Args:
+            s: query states [B, D].
+            x: the teammates' states at the decision [B, K].
+            x_next: the teammates' observed states at the next decision [B, K].
+        """
+        return self.log_likelihood(s, x, x_next).exp()

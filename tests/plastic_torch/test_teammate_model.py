@@ -1,0 +1,151 @@
+"""Nearest-neighbour teammate model: neighbours, prediction, likelihood, capacity, save/load."""
+
+import math
+
+import pytest
+import torch
+
+from plastic_torch.teammate_model import (
+    NearestNeighborModel,
+    TeammateModelConfig,
+    wrap_degrees,
+)
+
+IS_ANGLE = [False, False, True]  # one teammate: x (m), y (m), body angle (deg)
+
+
+def random_model(m=500, d=4, seed=0, **config) -> NearestNeighborModel:
+    g = torch.Generator().manual_seed(seed)
+    s = torch.randn(m, d, generator=g)
+    before = torch.randn(m, 3, generator=g) * torch.tensor([20.0, 20.0, 100.0])
+    after = before + torch.randn(m, 3, generator=g) * torch.tensor([1.0, 1.0, 30.0])
+    return NearestNeighborModel(d, IS_ANGLE, TeammateModelConfig(**config)).fit(s, before, after)
+
+
+def queries(b=64, d=4, seed=1):
+    return torch.randn(b, d, generator=torch.Generator().manual_seed(seed))
+
+
+def test_nearest_matches_a_brute_force_loop():
+    model = random_model(chunk_size=37)
+    s = queries()
+    index, dist = model.nearest(s)
+    stored = model.states.tolist()
+    for i, q in enumerate(s.tolist()):
+        d = [math.dist(q, row) for row in stored]
+        best = min(range(len(d)), key=d.__getitem__)
+        assert int(index[i]) == best
+        assert float(dist[i]) == pytest.approx(d[best], rel=1e-5)
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 128, 499, 500, 10_000])
+def test_chunked_search_equals_one_big_cdist(chunk):
+    model = random_model(chunk_size=chunk)
+    s = queries(b=100)
+    full = torch.cdist(s, model.states, compute_mode="donot_use_mm_for_euclid_dist")  # [B, M]
+    dist, index = full.min(dim=1)
+    got_index, got_dist = model.nearest(s)
+    assert torch.equal(got_index, index)
+    assert torch.equal(got_dist, dist)
+
+
+def test_ties_go_to_the_lowest_index_across_chunks():
+    s = torch.tensor([[0.0], [1.0], [0.0], [1.0]])
+    model = NearestNeighborModel(1, IS_ANGLE, TeammateModelConfig(chunk_size=1))
+    model.fit(s, torch.zeros(4, 3), torch.zeros(4, 3))
+    assert model.nearest(torch.tensor([[0.1], [0.9]]))[0].tolist() == [0, 1]
+
+
+def test_likelihood_by_hand_with_an_angle_wrapping_across_180():
+    # Stored: state 0 -> teammate moved +1 m in x, turned 170 -> -170 deg (i.e. +20 deg);
+    # state 10 -> a far transition that must not be chosen.
+    s = torch.tensor([[0.0], [10.0]])
+    before = torch.tensor([[0.0, 0.0, 170.0], [0.0, 0.0, 0.0]])
+    after = torch.tensor([[1.0, 0.0, -170.0], [-9.0, 9.0, 90.0]])
+    model = NearestNeighborModel(1, IS_ANGLE).fit(s, before, after)
+    x = torch.tensor([[10.0, 5.0, 170.0]])
+    x_next = torch.tensor([[12.0, 5.0, -175.0]])
+    # prediction: (11, 5, 190 -> -170); error: (1, 0, -175 - (-170) = -5 deg)
+    torch.testing.assert_close(
+        model.predict(torch.tensor([[0.2]]), x), torch.tensor([[11.0, 5.0, -170.0]])
+    )
+    expected = math.exp(-0.5 * ((1 / 4.0) ** 2 + (5 / 40.0) ** 2))
+    p = model.likelihood(torch.tensor([[0.2]]), x, x_next)
+    assert float(p[0]) == pytest.approx(expected, rel=1e-6)
+    # Without the wrap the angle error would be 355 deg and P about 1e-17.
+    assert float(p[0]) > 0.9
+
+
+def test_likelihood_is_one_for_a_perfect_prediction_and_lies_in_0_1():
+    model = random_model()
+    s = queries()
+    x = torch.randn(64, 3) * 10
+    x_hat = model.predict(s, x)
+    assert torch.allclose(model.likelihood(s, x, x_hat), torch.ones(64))
+    p = model.likelihood(s, x, x + torch.randn(64, 3) * 20)
+    assert bool(((p >= 0) & (p <= 1)).all())
+    assert float(p.min()) < 0.5
+
+
+def test_prediction_is_the_neighbours_displacement():
+    model = random_model()
+    s, x = queries(), torch.randn(64, 3) * 10
+    index, _ = model.nearest(s)
+    moved = x + model.after[index] - model.before[index]
+    moved[:, 2] = wrap_degrees(moved[:, 2])
+    torch.testing.assert_close(model.predict(s, x), moved, atol=1e-4, rtol=0)
+
+
+def test_wrap_degrees():
+    got = wrap_degrees(torch.tensor([180.0, -180.0, 190.0, -190.0, 540.0, 0.0, -1e-9]))
+    assert got.tolist() == pytest.approx([-180.0, -180.0, -170.0, 170.0, -180.0, 0.0, 0.0])
+    assert bool((got >= -180).all() and (got < 180).all())
+
+
+def test_capacity_keeps_a_seeded_uniform_subset():
+    full = random_model(m=1000)
+    a = random_model(m=1000, capacity=100, seed=0)
+    b = random_model(m=1000, capacity=100, seed=0)
+    assert len(a) == 100 and a.states.shape == (100, 4) and a.after.shape == (100, 3)
+    assert torch.equal(a.states, b.states)
+    # Every kept row is a whole stored transition (states, before and after stay aligned).
+    rows = torch.cdist(a.states, full.states).argmin(dim=1)
+    assert rows.unique().numel() == 100
+    assert torch.equal(full.before[rows], a.before) and torch.equal(full.after[rows], a.after)
+    other = NearestNeighborModel(4, IS_ANGLE, TeammateModelConfig(capacity=100, seed=1))
+    other.fit(full.states, full.before, full.after)
+    assert not torch.equal(other.states, a.states)
+    assert len(random_model(m=50, capacity=100)) == 50
+
+
+def test_state_dict_round_trip_gives_identical_likelihoods(tmp_path):
+    model = random_model(capacity=300)
+    torch.save(model.state_dict(), tmp_path / "model.pt")
+    loaded = torch.load(tmp_path / "model.pt", weights_only=True)
+    rebuilt = NearestNeighborModel.from_state_dict(loaded)
+    s, x = queries(), torch.randn(64, 3) * 10
+    x_next = x + torch.randn(64, 3) * 3
+    assert torch.equal(rebuilt.likelihood(s, x, x_next), model.likelihood(s, x, x_next))
+    assert torch.equal(rebuilt.is_angle, model.is_angle) and torch.equal(rebuilt.sigma, model.sigma)
+    empty = NearestNeighborModel.empty(300, 4, 3)
+    empty.load_state_dict(loaded)
+    assert torch.equal(empty.likelihood(s, x, x_next), model.likelihood(s, x, x_next))
+
+
+def test_errors_are_clear():
+    empty = NearestNeighborModel(4, IS_ANGLE)
+    with pytest.raises(ValueError, match="fit"):
+        empty.nearest(queries())
+    model = random_model()
+    with pytest.raises(ValueError, match=r"\[B, 4\]"):
+        model.nearest(torch.zeros(3, 5))
+    with pytest.raises(ValueError, match="teammate states"):
+        model.likelihood(queries(b=3), torch.zeros(3, 3), torch.zeros(3, 2))
+    with pytest.raises(ValueError, match="before"):
+        empty.fit(torch.zeros(5, 4), torch.zeros(4, 3), torch.zeros(5, 3))
+    with pytest.raises(ValueError, match="capacity"):
+        TeammateModelConfig(capacity=0)
+    with pytest.raises(ValueError, match="compute_mode"):
+        TeammateModelConfig(compute_mode="fast")
+    with pytest.raises(ValueError, match="missing"):
+        NearestNeighborModel.from_state_dict({"states": torch.zeros(1, 1)})
