@@ -4,6 +4,7 @@ Commands (each prints where its outputs went):
 
 * ``bench``  -- simulator throughput and memory, one JSON object of records;
 * ``render`` -- a PNG of a start state and an animated replay (GIF + HTML) of one episode;
+* ``behaviors`` -- the behaviour report of the teammate zoo (a markdown table);
 * ``demo``   -- what ``make demo`` runs: a replay and a short benchmark on the limited preset.
 
 Configs: ``--config configs/limited.toml`` (or ``--preset limited``), then ``--set hfo.key=value``
@@ -77,6 +78,20 @@ def cmd_render(args: argparse.Namespace) -> Path:
     return out
 
 
+def cmd_behaviors(args: argparse.Namespace) -> None:
+    from envs.hfo.behaviors.report import behavior_report
+
+    config = _hfo_config(args)
+    name = args.config.stem if args.config else args.preset
+    report = behavior_report(config, episodes=args.episodes, seed=args.seed, device=args.device)
+    report.preset = name
+    out = args.out or RUNS / "behaviors" / f"{name}.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(report.to_markdown())
+    print(report.to_markdown())
+    print(f"wrote {out}")
+
+
 def cmd_demo(args: argparse.Namespace) -> None:
     started = time.perf_counter()
     print("== plastic demo: the limited HFO simulator (random low-level commands) ==")
@@ -119,6 +134,14 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--max-cycles", type=int, default=None)
     render.add_argument("--out", type=Path, default=None, help="output folder")
     render.set_defaults(func=cmd_render)
+
+    behaviors = sub.add_parser("behaviors", help="how each teammate type plays (a table)")
+    _add_config_args(behaviors)
+    behaviors.add_argument("--episodes", type=int, default=2000, help="episodes per type")
+    behaviors.add_argument("--seed", type=int, default=0)
+    behaviors.add_argument("--device", default="cpu")
+    behaviors.add_argument("--out", type=Path, default=None, help="the markdown table's path")
+    behaviors.set_defaults(func=cmd_behaviors)
 
     demo = sub.add_parser("demo", help="what `make demo` runs")
     demo.add_argument("--seed", type=int, default=0)

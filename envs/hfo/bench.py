@@ -59,8 +59,25 @@ def _random_commands(preset: str) -> Scenario:
     return build
 
 
+def _scripted(preset: str) -> Scenario:
+    """Every player scripted; the seven teammate types spread over the batch."""
+
+    def build(batch_size: int, device: str, seed: int):
+        from envs.hfo.behaviors import STYLES, ScriptedMatch, ScriptedTeam
+
+        config = HFOConfig.preset(preset)
+        team = ScriptedTeam(config, tuple(STYLES), device=device)
+        types = torch.arange(batch_size, device=device) % len(STYLES)
+        match = ScriptedMatch(config, team, types, batch_size, device=device, seed=seed)
+        return match.sim, match.step
+
+    return build
+
+
 SCENARIOS["sim/limited/random_commands"] = _random_commands("limited")
 SCENARIOS["sim/full/random_commands"] = _random_commands("full")
+SCENARIOS["sim/limited/scripted"] = _scripted("limited")
+SCENARIOS["sim/full/scripted"] = _scripted("full")
 
 
 @dataclass

@@ -36,7 +36,8 @@ _DEG = 180.0 / math.pi
 
 def direction_deg(v: torch.Tensor) -> torch.Tensor:
     """``[..., 2]`` -> ``[...]`` direction in degrees."""
-    return torch.atan2(v[..., 1], v[..., 0]) * _DEG
+    # contiguous components: atan2 over strided views is several times slower on CPU
+    return torch.atan2(v[..., 1].contiguous(), v[..., 0].contiguous()) * _DEG
 
 
 def wrap_deg(angle: torch.Tensor) -> torch.Tensor:
@@ -55,16 +56,22 @@ def cycles_to_travel(speed: torch.Tensor, distance: torch.Tensor, decay: float) 
     return torch.where(frac > 0, k, math.inf)
 
 
-def ball_path(pos: torch.Tensor, vel: torch.Tensor, horizon: int, decay: float) -> torch.Tensor:
-    """The ball's noiseless positions after 0..horizon-1 cycles.
+def ball_path(
+    pos: torch.Tensor, vel: torch.Tensor, horizon: int | torch.Tensor, decay: float
+) -> torch.Tensor:
+    """The ball's noiseless positions after 0..horizon-1 cycles (or after the cycles listed in a
+    ``[K]`` tensor).
 
     Args:
         pos, vel: ``[..., 2]``.
 
     Returns:
-        ``[..., horizon, 2]``.
+        ``[..., K, 2]``.
     """
-    k = torch.arange(horizon, device=pos.device, dtype=pos.dtype)
+    if isinstance(horizon, int):
+        k = torch.arange(horizon, device=pos.device, dtype=pos.dtype)
+    else:
+        k = horizon.to(device=pos.device, dtype=pos.dtype)
     frac = (1.0 - decay**k) / (1.0 - decay)  # [K]
     return pos.unsqueeze(-2) + vel.unsqueeze(-2) * frac[:, None]
 

@@ -231,23 +231,25 @@ def move_objects(
         length = noise[0] * table.rand[:, 0] * speed.squeeze(-1).clamp(max=table.speed_max[:, 0])
         vel = vel + polar(length, noise[1] * 360.0)
     pos = pos + vel
-    return pos, vel * table.decay
+    vel = vel * table.decay
+    # snap velocities that decayed below 1e-12 m/cycle to 0: left alone they become float32
+    # denormals within ~100 cycles at rest, and denormal arithmetic is ~10x slower on CPUs
+    return pos, vel * (vel.abs() > 1e-12)
 
 
 def segment_entry(rel0: torch.Tensor, move: torch.Tensor, radius: float | torch.Tensor):
     """When a point moving from ``rel0`` by ``move`` (``[..., 2]``, relative to a circle's centre)
-    first comes within ``radius``: ``(hit [...] bool, t [...] in [0, 1])``.
+    enters the circle of ``radius``: ``(hit [...] bool, t [...] in [0, 1])``.
 
-    A point that starts inside counts as hitting at t = 0.
+    A point that starts inside (or on the edge) does not enter: ``hit`` is False for it.
     """
     a = vec_norm2(move).clamp_min(1e-12)
     b = 2.0 * (rel0 * move).sum(dim=-1)
     c = vec_norm2(rel0) - radius**2
     disc = b * b - 4.0 * a * c
     t = (-b - disc.clamp_min(0.0).sqrt()) / (2.0 * a)
-    inside = c <= 0
-    hit = inside | ((disc >= 0) & (t >= 0) & (t <= 1))
-    return hit, torch.where(inside, 0.0, t.clamp(0.0, 1.0))
+    hit = (c > 0) & (disc >= 0) & (t >= 0) & (t <= 1)
+    return hit, t.clamp(0.0, 1.0)
 
 
 def resolve_collisions(
@@ -287,7 +289,11 @@ def resolve_collisions(
     met = (vec_norm2(closest) < contact**2).nonzero()  # [H, 2] (episode, player)
     if met.shape[0] > 0:
         b, p = met[:, 0], met[:, 1]
-        _, t = segment_entry(rel0[b, p], rel_move[b, p], contact)
+        entered, t = segment_entry(rel0[b, p], rel_move[b, p], contact)
+        # a ball that leaves a player it touched has not collided; one that ends inside has
+        ends_inside = vec_norm2(rel_end[b, p]) < contact**2
+        keep = (entered | ends_inside).nonzero()[:, 0]
+        b, p, t = b[keep], p[keep], torch.where(entered[keep], t[keep], 1.0)
         at = rel0[b, p] + t.unsqueeze(-1) * rel_move[b, p]  # [H, 2] relative contact point
         at_norm = vec_norm(at).unsqueeze(-1)
         away = torch.where(at_norm > 1e-9, at / at_norm.clamp_min(1e-9), table.tie_break)

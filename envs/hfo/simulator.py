@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import torch
 
+from envs.hfo.allocator import tune_allocator
 from envs.hfo.params import HFOConfig
 from envs.hfo.physics import ObjectTable, step_physics
 from envs.hfo.referee import judge, sample_start
@@ -48,6 +49,7 @@ class HFOSimulator:
     ) -> None:
         if batch_size <= 0:
             raise ValueError(f"batch_size = {batch_size}: must be a positive number of episodes")
+        tune_allocator()  # see envs.hfo.allocator: 20-30 % faster cycles at large B
         self.config = config
         self.batch_size = batch_size
         self.device = torch.device(device)

@@ -268,8 +268,15 @@ def test_segment_entry_on_hand_made_paths():
     assert hit.item() and t.item() == pytest.approx(0.25)
     hit, _ = segment_entry(torch.tensor([[-2.0, 1.5]]), torch.tensor([[4.0, 0.0]]), 1.0)
     assert not hit.item()
-    hit, t = segment_entry(torch.tensor([[0.5, 0.0]]), torch.tensor([[4.0, 0.0]]), 1.0)
-    assert hit.item() and t.item() == 0.0  # starts inside
+    hit, _ = segment_entry(torch.tensor([[0.5, 0.0]]), torch.tensor([[4.0, 0.0]]), 1.0)
+    assert not hit.item()  # starts inside: it does not enter
+
+
+def test_ball_kicked_away_from_touching_player_is_not_stopped(world, server):
+    contact = server.player_size + server.ball_size
+    w = world(ball=[contact, 0.0], players=[[0.0, 0.0]], body=[0.0])
+    w.step(w.commands(Command.KICK, power=50.0, angle=60.0))  # a chord away from the body
+    assert w.state.ball_vel.norm().item() > 1.0
 
 
 def test_pair_differences_follow_triu_order():

@@ -1,0 +1,36 @@
+"""Scripted players: the teammate zoo (offense styles) and the defense.
+
+* :mod:`~envs.hfo.behaviors.offense` -- the parameterised offense and its seven named styles;
+* :mod:`~envs.hfo.behaviors.defense` -- goalie and field defenders, presets ``press`` / ``zonal``;
+* :mod:`~envs.hfo.behaviors.team` -- the registry of teammate types and the team controller;
+* :mod:`~envs.hfo.behaviors.memory` -- what scripted players remember between cycles.
+"""
+
+from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle
+from envs.hfo.behaviors.memory import Intent, TeamMemory
+from envs.hfo.behaviors.offense import BOUNDS, STYLES, OffenseStyle, sample_styles
+from envs.hfo.behaviors.team import (
+    TEAMMATES,
+    OffenseBehavior,
+    ScriptedMatch,
+    ScriptedTeam,
+    register_teammate,
+    resolve_teammate,
+)
+
+__all__ = [
+    "BOUNDS",
+    "DEFENSES",
+    "STYLES",
+    "TEAMMATES",
+    "DefenseStyle",
+    "Intent",
+    "OffenseBehavior",
+    "OffenseStyle",
+    "ScriptedMatch",
+    "ScriptedTeam",
+    "TeamMemory",
+    "register_teammate",
+    "resolve_teammate",
+    "sample_styles",
+]

@@ -1,0 +1,169 @@
+"""The behaviour report: how each teammate type plays when its team plays alone.
+
+For each type, ``episodes`` episodes of a team of that type (every attacker scripted) against the
+preset's defense; per type the scoring rate and end-status mix, passes / shots / dribbles per
+episode, the mean distance to the goal of its shots, and the mean spread of its off-ball
+attackers (their distance to the ball), each with a 95 % confidence interval. :func:`distinct_pairs`
+checks that every pair of types differs in at least one statistic beyond its 95 % interval.
+
+``plastic behaviors --preset limited --episodes 2000`` writes the table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+
+from envs.hfo.behaviors.offense import STYLES
+from envs.hfo.behaviors.team import ScriptedMatch, ScriptedTeam, TeammateSpec
+from envs.hfo.params import HFOConfig
+from envs.hfo.state import Status
+
+__all__ = ["STATS", "BehaviorReport", "behavior_report", "distinct_pairs"]
+
+#: The statistics of the report, in table order.
+STATS = (
+    "goal",
+    "captured",
+    "out_of_bounds",
+    "out_of_time",
+    "passes",
+    "shots",
+    "dribbles",
+    "shot_distance",
+    "spread",
+    "cycles",
+)
+Z95 = 1.959964
+
+
+@dataclass
+class TypeStats:
+    """Mean and 95 % half-width of each statistic for one teammate type."""
+
+    name: str
+    episodes: int
+    mean: dict[str, float] = field(default_factory=dict)
+    half_width: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class BehaviorReport:
+    preset: str
+    episodes: int
+    seed: int
+    types: list[TypeStats]
+
+    def to_markdown(self) -> str:
+        head = "| type | " + " | ".join(STATS) + " |"
+        rule = "|---" * (len(STATS) + 1) + "|"
+        rows = [head, rule]
+        for t in self.types:
+            cells = [f"{t.mean[s]:.3f} ± {t.half_width[s]:.3f}" for s in STATS]
+            rows.append(f"| {t.name} | " + " | ".join(cells) + " |")
+        pairs = distinct_pairs(self)
+        lines = [
+            f"Behaviour report: preset `{self.preset}`, {self.episodes} episodes per type, "
+            f"seed {self.seed}. Values: mean ± 95 % CI half-width; shot_distance in m (over "
+            f"episodes with a shot), spread in m (off-ball attackers' distance to the ball).",
+            "",
+            *rows,
+            "",
+            "Every pair of types and the statistic that tells them apart best (difference / its "
+            "95 % interval; > 1 means distinct):",
+            "",
+            "| pair | statistic | ratio |",
+            "|---|---|---|",
+        ]
+        for (a, b), (stat, ratio) in pairs.items():
+            lines.append(f"| {a} vs {b} | {stat} | {ratio:.1f} |")
+        return "\n".join(lines) + "\n"
+
+
+def _episode_stats(match: ScriptedMatch) -> dict[str, torch.Tensor]:
+    """Per-episode values ``[B]`` of every statistic (NaN where undefined)."""
+    state, memory = match.state, match.memory
+    status = state.status
+    shots = memory.shots.float()
+    return {
+        "goal": (status == Status.GOAL).float(),
+        "captured": (status == Status.CAPTURED_BY_DEFENSE).float(),
+        "out_of_bounds": (status == Status.OUT_OF_BOUNDS).float(),
+        "out_of_time": (status == Status.OUT_OF_TIME).float(),
+        "passes": memory.passes.float(),
+        "shots": shots,
+        "dribbles": memory.dribbles.float(),
+        "shot_distance": torch.where(
+            shots > 0, memory.shot_distance / shots.clamp_min(1), math.nan
+        ),
+        "spread": memory.spread / memory.spread_cycles.clamp_min(1).float(),
+        "cycles": state.cycle.float(),
+    }
+
+
+def behavior_report(
+    preset: str | HFOConfig = "limited",
+    episodes: int = 2000,
+    teammates: tuple[TeammateSpec, ...] = tuple(STYLES),
+    seed: int = 0,
+    device: str = "cpu",
+    chunk: int = 4096,
+) -> BehaviorReport:
+    """Play ``episodes`` episodes of every type (all types share each batch) and summarise."""
+    config = HFOConfig.preset(preset) if isinstance(preset, str) else preset
+    team = ScriptedTeam(config, teammates, device=device)
+    n_types = len(team.types)
+    per_type: list[dict[str, list[torch.Tensor]]] = [{s: [] for s in STATS} for _ in range(n_types)]
+    done_per_type, part = 0, 0
+    while done_per_type < episodes:
+        per_chunk = max(1, min(episodes - done_per_type, chunk // n_types))
+        types = torch.arange(n_types).repeat_interleave(per_chunk)
+        match = ScriptedMatch(
+            config, team, types, len(types), device=device, seed=seed + part, autoreset=False
+        )
+        while not bool(match.state.done.all()):
+            match.step()
+        values = _episode_stats(match)
+        for i in range(n_types):
+            sel = (types == i).to(match.state.device)
+            for s in STATS:
+                per_type[i][s].append(values[s][sel].cpu())
+        done_per_type += per_chunk
+        part += 1
+
+    summaries = []
+    for name, values in zip(team.names, per_type):
+        stats = TypeStats(name=name, episodes=episodes)
+        for s in STATS:
+            x = torch.cat(values[s])
+            x = x[~torch.isnan(x)]
+            n = max(len(x), 1)
+            stats.mean[s] = float(x.mean()) if len(x) else math.nan
+            sd = float(x.std()) if len(x) > 1 else math.nan
+            stats.half_width[s] = Z95 * sd / math.sqrt(n)
+        summaries.append(stats)
+    name = preset if isinstance(preset, str) else "custom"
+    return BehaviorReport(preset=name, episodes=episodes, seed=seed, types=summaries)
+
+
+def distinct_pairs(report: BehaviorReport) -> dict[tuple[str, str], tuple[str, float]]:
+    """For every pair of types, the statistic with the largest ``|difference| / CI`` ratio, where
+    CI is the 95 % half-width of the difference (``sqrt(h_a^2 + h_b^2)``)."""
+    out = {}
+    types = report.types
+    for i in range(len(types)):
+        for j in range(i + 1, len(types)):
+            a, b = types[i], types[j]
+            best = ("", 0.0)
+            for s in STATS:
+                ci = math.hypot(a.half_width[s], b.half_width[s])
+                diff = abs(a.mean[s] - b.mean[s])
+                if math.isnan(diff) or math.isnan(ci):
+                    continue
+                ratio = diff / ci if ci > 0 else (math.inf if diff > 0 else 0.0)
+                if ratio > best[1]:
+                    best = (s, ratio)
+            out[(a.name, b.name)] = best
+    return out

@@ -1,0 +1,246 @@
+"""Teammate types, their registry, and the controller that plays every scripted player.
+
+A teammate type is either
+
+* an :class:`~envs.hfo.behaviors.offense.OffenseStyle` -- a point of the parameterised offense
+  (the seven built-in types are such points); all such types share one vectorised pass; or
+* an :class:`OffenseBehavior` subclass -- structurally different code, run on the sub-batch of
+  episodes that use it.
+
+Users add types without touching the simulator::
+
+    from envs.hfo.behaviors import OffenseBehavior, register_teammate
+
+    @register_teammate("statue")
+    class Statue(OffenseBehavior):
+        def act(self, state, memory, icpt, server):
+            return Action.none((state.batch_size, state.num_offense), state.device), memory
+
+or name ``"my_package.my_module:MyBehavior"`` (or a registered name) in a config.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+
+import torch
+
+from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle, scripted_defense
+from envs.hfo.behaviors.memory import TeamMemory
+from envs.hfo.behaviors.offense import STYLES, OffenseStyle, style_offense
+from envs.hfo.params import HFOConfig, ServerParams
+from envs.hfo.simulator import HFOSimulator
+from envs.hfo.skills import Action, Intercept, Plan, intercept
+from envs.hfo.state import Commands, WorldState
+
+__all__ = [
+    "TEAMMATES",
+    "OffenseBehavior",
+    "ScriptedMatch",
+    "ScriptedTeam",
+    "register_teammate",
+    "resolve_teammate",
+]
+
+
+class OffenseBehavior:
+    """Base class of structurally different teammate types.
+
+    ``act`` gets the sub-batch of episodes that use this type and returns ``[b, n_off]`` actions
+    for their offense players (the column of an ad hoc agent is overridden afterwards).
+    """
+
+    name: str = "custom"
+
+    def act(
+        self, state: WorldState, memory: TeamMemory, icpt: Intercept, server: ServerParams
+    ) -> tuple[Action, TeamMemory]:
+        raise NotImplementedError
+
+
+TeammateSpec = str | OffenseStyle | OffenseBehavior | type
+TEAMMATES: dict[str, OffenseStyle | type[OffenseBehavior]] = dict(STYLES)
+
+
+def register_teammate(name: str, style: OffenseStyle | None = None):
+    """Register a teammate type: ``register_teammate("x", OffenseStyle(...))`` for a style, or
+    ``@register_teammate("x")`` on an :class:`OffenseBehavior` subclass."""
+    if name in TEAMMATES:
+        raise ValueError(f"teammate type {name!r} is already registered")
+    if style is not None:
+        TEAMMATES[name] = style
+        return style
+
+    def wrap(cls):
+        if not (isinstance(cls, type) and issubclass(cls, OffenseBehavior)):
+            raise TypeError(f"{cls!r} must be an OffenseBehavior subclass")
+        TEAMMATES[name] = cls
+        cls.name = name
+        return cls
+
+    return wrap
+
+
+def resolve_teammate(spec: TeammateSpec) -> OffenseStyle | OffenseBehavior:
+    """A registered name, a ``module:Class`` path, a style or a behaviour -> a usable type."""
+    if isinstance(spec, (OffenseStyle, OffenseBehavior)):
+        return spec
+    if isinstance(spec, type) and issubclass(spec, OffenseBehavior):
+        return spec()
+    if not isinstance(spec, str):
+        raise TypeError(
+            f"a teammate type is a name, 'module:Class', OffenseStyle or behaviour, got {spec!r}"
+        )
+    if spec in TEAMMATES:
+        found = TEAMMATES[spec]
+        return found if isinstance(found, OffenseStyle) else found()
+    if ":" in spec:
+        module_name, _, attr = spec.partition(":")
+        try:
+            found = getattr(importlib.import_module(module_name), attr)
+        except (ImportError, AttributeError) as err:
+            raise ValueError(f"teammate type {spec!r} cannot be imported: {err}") from err
+        return resolve_teammate(found)
+    raise ValueError(
+        f"unknown teammate type {spec!r}; registered: {sorted(TEAMMATES)} (or 'module:Class')"
+    )
+
+
+def default_defense(config: HFOConfig) -> str:
+    """The paper used a helios defense in limited HFO and agent2d's in full HFO."""
+    return "press" if config.num_defense <= 2 else "zonal"
+
+
+class ScriptedTeam:
+    """Plays every scripted player: the offense by its episode's teammate type, and the defense.
+
+    Args:
+        config: the task.
+        teammates: the teammate types (episodes choose among them by index).
+        defense: a :data:`DEFENSES` name or a :class:`DefenseStyle` (default: by team size).
+        device: where the style table lives.
+    """
+
+    def __init__(
+        self,
+        config: HFOConfig,
+        teammates: Sequence[TeammateSpec] = tuple(STYLES),
+        defense: str | DefenseStyle | None = None,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        if len(teammates) == 0:
+            raise ValueError("ScriptedTeam needs at least one teammate type")
+        self.config = config
+        self.server = config.server
+        self.types = [resolve_teammate(t) for t in teammates]
+        self.names = [
+            t if isinstance(t, str) else getattr(r, "name", f"type{i}")
+            for i, (t, r) in enumerate(zip(teammates, self.types))
+        ]
+        if isinstance(defense, str) or defense is None:
+            name = defense or default_defense(config)
+            if name not in DEFENSES:
+                raise ValueError(f"unknown defense {name!r}; allowed: {sorted(DEFENSES)}")
+            defense = DEFENSES[name]
+        self.defense = defense
+        self.device = torch.device(device)
+        rows = [
+            t.as_tensor() if isinstance(t, OffenseStyle) else OffenseStyle().as_tensor()
+            for t in self.types
+        ]
+        self.style_table = torch.stack(rows).to(self.device)  # [T, S]
+        self.custom = {i: t for i, t in enumerate(self.types) if isinstance(t, OffenseBehavior)}
+
+    def act(
+        self, state: WorldState, memory: TeamMemory, type_idx: torch.Tensor
+    ) -> tuple[Commands, TeamMemory, Intercept]:
+        """Commands for all players of all episodes (``type_idx``: ``[B]`` long, into the types)."""
+        icpt = intercept(state, self.server)
+        offense, memory = style_offense(
+            state, memory, self.style_table[type_idx], icpt, self.server
+        )
+        defense = scripted_defense(state, self.defense, icpt, self.server)
+        plan = Plan.cat(offense, defense)
+        action = plan.act(state.player_pos, state.player_vel, state.body, self.server)
+        for i, behavior in self.custom.items():
+            idx = (type_idx == i).nonzero().squeeze(1)
+            if idx.numel() == 0:
+                continue
+            sub_icpt = Intercept(icpt.cycles[idx], icpt.point[idx])
+            sub_action, sub_memory = behavior.act(
+                state.index(idx), _index(memory, idx), sub_icpt, self.server
+            )
+            n_off = state.num_offense
+            rows = idx[:, None].expand(-1, n_off)
+            cols = torch.arange(n_off, device=idx.device)[None].expand_as(rows)
+            action = action.put((rows, cols), sub_action)
+            memory = _put(memory, idx, sub_memory)
+        return action.commands(), memory, icpt
+
+
+def _index(memory: TeamMemory, idx: torch.Tensor) -> TeamMemory:
+    import dataclasses
+
+    return memory.replace(
+        **{f.name: getattr(memory, f.name)[idx] for f in dataclasses.fields(memory)}
+    )
+
+
+def _put(memory: TeamMemory, idx: torch.Tensor, sub: TeamMemory) -> TeamMemory:
+    import dataclasses
+
+    return memory.replace(
+        **{
+            f.name: getattr(memory, f.name).index_copy(0, idx, getattr(sub, f.name))
+            for f in dataclasses.fields(memory)
+        }
+    )
+
+
+class ScriptedMatch:
+    """A simulator whose players are all scripted: benchmarks, behaviour reports, Down One.
+
+    Args:
+        config: the task.
+        team: the scripted team.
+        type_idx: ``[B]`` the teammate type of each episode (or one int for all).
+        batch_size, device, seed: as for :class:`HFOSimulator`.
+        autoreset: restart ended episodes (and forget their memory) after each cycle.
+    """
+
+    def __init__(
+        self,
+        config: HFOConfig,
+        team: ScriptedTeam,
+        type_idx: torch.Tensor | int,
+        batch_size: int,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+        autoreset: bool = True,
+    ) -> None:
+        self.sim = HFOSimulator(config, batch_size, device=device, seed=seed)
+        self.team = team
+        self.autoreset = autoreset
+        if isinstance(type_idx, int):
+            type_idx = torch.full((batch_size,), type_idx, dtype=torch.long)
+        if type_idx.shape != (batch_size,):
+            raise ValueError(f"type_idx must be [{batch_size}], got {tuple(type_idx.shape)}")
+        if type_idx.min() < 0 or type_idx.max() >= len(team.types):
+            raise ValueError(f"type_idx must index the team's {len(team.types)} types")
+        self.type_idx = type_idx.to(self.sim.device)
+        self.memory = TeamMemory.empty(batch_size, config.num_players, self.sim.device)
+
+    @property
+    def state(self) -> WorldState:
+        return self.sim.state
+
+    def step(self) -> WorldState:
+        """One cycle: every scripted player acts, the world moves, ended episodes restart."""
+        commands, self.memory, _ = self.team.act(self.sim.state, self.memory, self.type_idx)
+        state = self.sim.step(commands)
+        if self.autoreset:
+            done = state.done
+            self.sim.reset(done)
+            self.memory = self.memory.reset(done)
+        return self.sim.state

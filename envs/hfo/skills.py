@@ -1,0 +1,340 @@
+"""Low-level skills every player uses, batched over episodes and players.
+
+* :func:`go_to` / :func:`turn_to` -- turn then dash towards a point, within a tolerance;
+* :func:`kick_to` -- kick the ball towards a target at a chosen speed with the core's kick model;
+  when one kick cannot give the ball that velocity, collect it first (a kick that stops it at the
+  best spot in front of the body), then kick: up to three kicks in all;
+* :func:`intercept` -- for every player, the first cycle and point at which it can reach the ball
+  along the ball's decaying path;
+* :func:`reach_cycles` -- a player's time to get within kicking reach of a point;
+* :func:`kick_margins` -- for candidate kicks (shots, passes, dribbles), how many cycles before
+  the ball the quickest opponent could reach its path (negative: the kick is safe by that much).
+
+Skills return :class:`Action` triples ``(kind, power, angle)`` of ``[B, P]`` tensors that can be
+mixed per player with :meth:`Action.select` and turned into :class:`~envs.hfo.state.Commands`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from envs.hfo.geometry import ball_path, cycles_to_travel, direction_deg, wrap_deg
+from envs.hfo.params import ServerParams
+from envs.hfo.physics import vec_norm
+from envs.hfo.state import Command, Commands, WorldState
+
+__all__ = [
+    "Action",
+    "Intercept",
+    "Plan",
+    "go_to",
+    "intercept",
+    "kick_margins",
+    "kick_speed_for_arrival",
+    "kick_to",
+    "reach_cycles",
+    "turn_to",
+]
+
+TURN_TOLERANCE = 12.0  # deg: a go-to dashes when the target lies within this angle of the body
+SIDE_DASH_ANGLE = 50.0  # deg: a running player dashes sideways towards targets this far off
+SIDE_DASH_SPEED = 0.4  # m/cycle: ... when it runs at least this fast
+REACTION_CYCLES = 1.0  # cycles a player loses to turn and accelerate before it runs at top speed
+RUN_SPEED = 1.0  # m/cycle, a player's top running speed (0.6 / (1 - 0.4))
+FRONT_SPOT = 0.7  # m, centre distance at which a collecting kick leaves the ball
+COLLECT_TURN = 60.0  # deg, the furthest a collecting kick moves the ball round the kicker
+
+
+@dataclass(frozen=True)
+class Action:
+    """A command per player: ``kind`` (a :class:`Command`), ``power``, ``angle``; ``[...]`` each."""
+
+    kind: torch.Tensor
+    power: torch.Tensor
+    angle: torch.Tensor
+
+    def select(self, mask: torch.Tensor, other: Action) -> Action:
+        """``other`` where ``mask`` is set, ``self`` elsewhere."""
+        return Action(
+            torch.where(mask, other.kind, self.kind),
+            torch.where(mask, other.power, self.power),
+            torch.where(mask, other.angle, self.angle),
+        )
+
+    def put(self, index: tuple[torch.Tensor, ...], other: Action) -> Action:
+        """A copy with the entries at ``index`` (an advanced index) taken from ``other``."""
+        kind, power, angle = self.kind.clone(), self.power.clone(), self.angle.clone()
+        kind[index], power[index], angle[index] = other.kind, other.power, other.angle
+        return Action(kind, power, angle)
+
+    def commands(self) -> Commands:
+        return Commands(kind=self.kind, power=self.power, angle=self.angle)
+
+    @classmethod
+    def none(cls, shape, device="cpu") -> Action:
+        zeros = torch.zeros(shape, device=device)
+        return cls(torch.zeros(shape, dtype=torch.long, device=device), zeros, zeros)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a group of players does this cycle: each goes to a point (:func:`go_to`), except the
+    entries ``kick_index`` of ``[B, P]``, which kick (``kick``). Plans of several groups are
+    joined with :meth:`cat` and turned into actions with one :meth:`act` call."""
+
+    target: torch.Tensor  # [B, P, 2] m
+    tolerance: torch.Tensor  # [B, P] m
+    power: torch.Tensor  # [B, P] strongest dash
+    kick_index: tuple[torch.Tensor, torch.Tensor] | None = None  # (episode [H], player [H])
+    kick: Action | None = None  # [H]
+
+    @staticmethod
+    def cat(first: Plan, second: Plan) -> Plan:
+        """``second``'s players after ``first``'s (kicks of ``first`` only)."""
+        return Plan(
+            torch.cat((first.target, second.target), dim=1),
+            torch.cat((first.tolerance, second.tolerance), dim=1),
+            torch.cat((first.power, second.power), dim=1),
+            first.kick_index,
+            first.kick,
+        )
+
+    def act(self, pos, vel, body, server: ServerParams) -> Action:
+        action = go_to(pos, vel, body, self.target, server, self.tolerance, self.power)
+        if self.kick_index is not None:
+            action = action.put(self.kick_index, self.kick)
+        return action
+
+
+# ---------------------------------------------------------------------------------------------
+# Moving
+# ---------------------------------------------------------------------------------------------
+
+
+def turn_to(
+    body: torch.Tensor, speed: torch.Tensor, direction: torch.Tensor, server: ServerParams
+) -> Action:
+    """Turn towards ``direction`` (deg, absolute), compensating the turn inertia.
+
+    ``body``, ``speed``, ``direction``: ``[...]``.
+    """
+    error = wrap_deg(direction - body)
+    moment = (error * (1.0 + server.inertia_moment * speed)).clamp(-180.0, 180.0)
+    kind = torch.full_like(body, int(Command.TURN), dtype=torch.long)
+    return Action(kind, torch.zeros_like(body), moment)
+
+
+def go_to(
+    pos: torch.Tensor,
+    vel: torch.Tensor,
+    body: torch.Tensor,
+    target: torch.Tensor,
+    server: ServerParams,
+    tolerance: float | torch.Tensor = 0.5,
+    max_power: float | torch.Tensor = 100.0,
+) -> Action:
+    """Turn to the target, then dash at it; do nothing once within ``tolerance``.
+
+    A player already running (faster than ``SIDE_DASH_SPEED``) towards a target up to
+    ``SIDE_DASH_ANGLE`` off its body dashes in the target's direction (rcssserver 15's
+    omnidirectional dash, at the side rate) instead of stopping to turn, so that a moving target
+    (the ball) does not make it alternate turns and dashes. The dash power falls near the target
+    so that the player does not run past it.
+
+    Args:
+        pos, vel, target: ``[..., 2]``; body: ``[...]`` deg.
+        tolerance: metres; max_power: the strongest dash to use (a defense strength knob).
+    """
+    rel = target - (pos + vel)  # where the player drifts to without a command
+    dist = vec_norm(rel)
+    speed = vec_norm(vel)
+    error = wrap_deg(direction_deg(rel) - body)
+    # turn when the target is off the body direction (more leeway when it is close)
+    leeway = torch.maximum(
+        torch.full_like(dist, TURN_TOLERANCE),
+        torch.rad2deg(torch.atan(torch.as_tensor(tolerance) / dist.clamp_min(1e-3))),
+    )
+    off_axis = error.abs() > leeway
+    side_dash = off_axis & (speed > SIDE_DASH_SPEED) & (error.abs() <= SIDE_DASH_ANGLE)
+    turning = off_axis & ~side_dash
+    moment = (error * (1.0 + server.inertia_moment * speed)).clamp(-180.0, 180.0)
+    power = torch.minimum(
+        torch.as_tensor(max_power, dtype=dist.dtype), (dist * 100.0).clamp_min(20.0)
+    )
+    arrived = dist < tolerance
+    kind = torch.where(turning, int(Command.TURN), int(Command.DASH))
+    kind = torch.where(arrived, int(Command.NONE), kind)
+    angle = torch.where(turning, moment, torch.where(side_dash, error, 0.0))
+    return Action(kind, torch.where(turning, 0.0, power), angle)
+
+
+def reach_cycles(distance: torch.Tensor, server: ServerParams, speed: float = RUN_SPEED):
+    """Cycles a player needs to get within kicking reach of a point ``distance`` away."""
+    return (distance - server.kickable_area).clamp_min(0.0) / speed + REACTION_CYCLES
+
+
+# ---------------------------------------------------------------------------------------------
+# The ball
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Intercept:
+    """Where and when each player can first reach the ball."""
+
+    cycles: torch.Tensor  # [B, P] float, cycles from now
+    point: torch.Tensor  # [B, P, 2] m
+
+
+#: Cycles at which interception is tested: every cycle for 2 s, then a coarser tail (a slow
+#: ball is reached late, at the end of its path).
+INTERCEPT_CYCLES = (*range(20), 23, 27, 33, 40, 50, 65, 90)
+
+
+def intercept(state: WorldState, server: ServerParams) -> Intercept:
+    """For each player, the first cycle k at which it can reach the ball's noiseless path point k
+    (:func:`reach_cycles` <= k), over :data:`INTERCEPT_CYCLES`; a player that cannot reach it even
+    by the last goes for the ball's resting point.
+
+    Reaching point k within k cycles means being within ``R_k = kickable + (k - reaction) *
+    speed`` of it, so the test compares squared distances with ``R_k^2`` (no square roots).
+    """
+    dev, dtype = state.pos.device, state.pos.dtype
+    k = torch.tensor(INTERCEPT_CYCLES, device=dev, dtype=dtype)  # [K]
+    path = ball_path(state.ball_pos, state.ball_vel, k, server.ball_decay)  # [B, K, 2]
+    # x and y apart and contiguous: broadcasting over strided views is several times slower
+    path_x, path_y = path[..., 0].contiguous(), path[..., 1].contiguous()  # [B, K]
+    px = state.player_pos[..., 0].contiguous().unsqueeze(-1)  # [B, P, 1]
+    py = state.player_pos[..., 1].contiguous().unsqueeze(-1)
+    dx = path_x[:, None] - px  # [B, P, K]
+    dy = path_y[:, None] - py
+    dist2 = dx * dx + dy * dy
+    reach = server.kickable_area + (k - REACTION_CYCLES).clamp_min(0.0) * RUN_SPEED  # [K]
+    reach[0] = server.kickable_area  # in reach right now counts as cycle 0
+    can = dist2 <= reach * reach  # [B, P, K]
+    found, first = can.to(torch.uint8).max(dim=-1)  # [B, P]: any, and the first True
+    found = found.bool()
+    point = path.gather(1, first.reshape(first.shape[0], -1, 1).expand(-1, -1, 2))
+    rest = state.ball_pos + state.ball_vel / (1.0 - server.ball_decay)  # [B, 2]
+    rest = rest[:, None].expand_as(point)
+    late = reach_cycles(vec_norm(rest - state.player_pos), server).clamp_min(k[-1])
+    cycles = torch.where(found, k[first], late)
+    return Intercept(cycles=cycles, point=torch.where(found[..., None], point, rest))
+
+
+def kick_speed_for_arrival(
+    distance: torch.Tensor, arrival_speed: torch.Tensor | float, server: ServerParams
+) -> torch.Tensor:
+    """The initial ball speed that arrives ``distance`` away at ``arrival_speed`` (capped at the
+    ball's top speed): ``v0 = v_end + d (1 - decay)``."""
+    v0 = arrival_speed + distance * (1.0 - server.ball_decay)
+    return v0.clamp(max=server.ball_speed_max)
+
+
+def kick_to(
+    player_pos: torch.Tensor,
+    player_vel: torch.Tensor,
+    body: torch.Tensor,
+    ball_pos: torch.Tensor,
+    ball_vel: torch.Tensor,
+    target: torch.Tensor,
+    speed: torch.Tensor,
+    server: ServerParams,
+) -> tuple[Action, torch.Tensor]:
+    """Kick the ball towards ``target`` so that it leaves at ``speed``, for players with the
+    ball in reach.
+
+    The kick is released when one kick can give the ball that velocity (the acceleration needed
+    is within ``100 * kick_power_rate * rate`` for the ball's place relative to the body) and the
+    ball's way does not run through the kicker. Otherwise the player collects: it kicks the ball
+    to the spot ``FRONT_SPOT`` m from itself on the target's side, and releases from there (at
+    full power if the speed is still out of reach). A kick sequence has up to three kicks.
+
+    Args:
+        player_pos, player_vel, ball_pos, ball_vel, target: ``[H, 2]``; body, speed: ``[H]``.
+
+    Returns:
+        The kick actions and ``[H]`` bool: True where this kick sends the ball on its way (False
+        for a collecting kick).
+    """
+    to_ball = ball_pos - player_pos
+    dist = vec_norm(to_ball)
+    dir_diff = wrap_deg(direction_deg(to_ball) - body).abs()
+    edge_gap = dist - server.player_size - server.ball_size
+    rate = 1.0 - 0.25 * dir_diff / 180.0 - 0.25 * edge_gap / server.kickable_margin
+    max_accel = (server.max_power * server.kick_power_rate * rate).clamp(max=server.ball_accel_max)
+
+    me_next = player_pos + player_vel  # where the kicker is at the end of this cycle
+    aim = target - ball_pos
+    wanted = aim / vec_norm(aim).clamp_min(1e-6).unsqueeze(-1) * speed.unsqueeze(-1)  # [H, 2]
+    accel = wanted - ball_vel
+    # does the ball's move this cycle (ball -> ball + wanted) come near the kicker?
+    rel0, move = ball_pos - me_next, wanted
+    t = (-(rel0 * move).sum(-1) / vec_norm(move).square().clamp_min(1e-9)).clamp(0.0, 1.0)
+    clear = vec_norm(rel0 + t.unsqueeze(-1) * move) > server.player_size + server.ball_size + 0.05
+
+    # the collecting spot: FRONT_SPOT m from the kicker, turned from the ball's side towards the
+    # target's by at most COLLECT_TURN degrees, so that the ball goes round the kicker's body
+    ball_dir = direction_deg(ball_pos - me_next)
+    turn = wrap_deg(direction_deg(target - me_next) - ball_dir).clamp(-COLLECT_TURN, COLLECT_TURN)
+    spot = me_next + _unit(ball_dir + turn) * FRONT_SPOT
+    at_spot = (vec_norm(ball_pos - spot) < 0.25) & (vec_norm(ball_vel) < 0.3)
+    release = clear & ((vec_norm(accel) <= max_accel) | at_spot)
+    # collecting: the ball's next position is ball + vel + accel: put it on the spot
+    collect = spot - ball_pos - ball_vel
+    accel = torch.where(release.unsqueeze(-1), accel, collect)
+    power = (vec_norm(accel) / (server.kick_power_rate * rate.clamp_min(0.05))).clamp(
+        max=server.max_power
+    )
+    angle = wrap_deg(direction_deg(accel) - body)
+    kind = torch.full_like(body, int(Command.KICK), dtype=torch.long)
+    return Action(kind, power, angle), release
+
+
+def _unit(angle_deg: torch.Tensor) -> torch.Tensor:
+    rad = torch.deg2rad(angle_deg)
+    return torch.stack((torch.cos(rad), torch.sin(rad)), dim=-1)
+
+
+def kick_margins(
+    ball: torch.Tensor,
+    targets: torch.Tensor,
+    speed: torch.Tensor,
+    opponents: torch.Tensor,
+    server: ServerParams,
+    samples: int = 6,
+    opponent_radius: torch.Tensor | float = 0.0,
+) -> torch.Tensor:
+    """How safe candidate kicks are: the largest, over opponents and points along the ball's way
+    to the target, of (ball arrival cycle - the opponent's reach cycle). Negative: no opponent
+    gets anywhere on the way before the ball; the more negative, the safer.
+
+    Args:
+        ball: ``[H, 2]``; targets: ``[H, C, 2]``; speed: ``[H, C]`` initial ball speeds.
+        opponents: ``[H, O, 2]``.
+        samples: points evaluated along each path (at fractions 1/S .. 1 of the distance).
+        opponent_radius: ``[H, O]`` or float, extra reach of an opponent (the goalie's catch).
+
+    Returns:
+        ``[H, C]`` margins in cycles (``-inf`` with no opponents).
+    """
+    if opponents.shape[1] == 0:
+        return torch.full(targets.shape[:2], -math.inf, device=targets.device)
+    frac = torch.arange(1, samples + 1, device=ball.device, dtype=ball.dtype) / samples  # [S]
+    rel = targets - ball[:, None]  # [H, C, 2]
+    length = vec_norm(rel)[..., None] * frac  # [H, C, S]
+    arrive = cycles_to_travel(speed[..., None], length, server.ball_decay)  # [H, C, S]
+    # x and y apart and contiguous ([H, C, S, O] broadcasts over strided views are slow)
+    gaps2 = 0.0
+    for axis in range(2):
+        along = ball[:, axis, None, None] + rel[..., axis, None] * frac  # [H, C, S]
+        d = along.unsqueeze(-1) - opponents[:, None, None, :, axis]  # [H, C, S, O]
+        gaps2 = gaps2 + d * d
+    gap = gaps2.sqrt()
+    if not isinstance(opponent_radius, float):
+        opponent_radius = opponent_radius[:, None, None]
+    reach = reach_cycles(gap - opponent_radius, server)  # [H, C, S, O]
+    return (arrive[..., None] - reach).amax(dim=(2, 3))

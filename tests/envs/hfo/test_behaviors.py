@@ -1,0 +1,144 @@
+"""The teammate zoo and the defense: registry, extension, mixed batches, the behaviour report."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from envs.hfo.behaviors import (
+    BOUNDS,
+    STYLES,
+    TEAMMATES,
+    OffenseBehavior,
+    OffenseStyle,
+    ScriptedMatch,
+    ScriptedTeam,
+    register_teammate,
+    resolve_teammate,
+    sample_styles,
+)
+from envs.hfo.behaviors.report import STATS, behavior_report, distinct_pairs
+from envs.hfo.params import HFOConfig
+from envs.hfo.skills import Action
+from envs.hfo.state import Status
+
+
+def test_seven_named_styles_within_bounds():
+    assert len(STYLES) == 7
+    for name, style in STYLES.items():
+        assert name in TEAMMATES
+        for field in dataclasses.fields(style):
+            low, high = BOUNDS[field.name]
+            assert low <= getattr(style, field.name) <= high, (name, field.name)
+
+
+def test_sampled_styles_are_seeded_and_within_bounds():
+    a = sample_styles(50, torch.Generator().manual_seed(3))
+    b = sample_styles(50, torch.Generator().manual_seed(3))
+    assert a == b and len(set(a)) == 50
+    for style in a:
+        for name, (low, high) in BOUNDS.items():
+            assert low <= getattr(style, name) <= high
+        assert style.forward_only in (0.0, 1.0) and style.run_behind in (0.0, 1.0)
+
+
+def test_unknown_teammate_names_the_registered_ones():
+    with pytest.raises(ValueError, match="sharpshooter"):
+        resolve_teammate("nobody")
+    with pytest.raises(ValueError, match="cannot be imported"):
+        resolve_teammate("no_such_module:Thing")
+    with pytest.raises(ValueError, match="unknown defense"):
+        ScriptedTeam(HFOConfig.preset("limited"), defense="catenaccio")
+
+
+class Statue(OffenseBehavior):
+    """A structurally different type: its attackers never move."""
+
+    def act(self, state, memory, icpt, server):
+        return Action.none((state.batch_size, state.num_offense), state.device), memory
+
+
+def test_custom_class_runs_beside_styles_in_one_batch():
+    config = HFOConfig.preset("limited", deterministic=True)
+    team = ScriptedTeam(config, ["formation", Statue, "envs.hfo.behaviors.examples:KickAndRush"])
+    types = torch.tensor([0, 1, 2, 0, 1, 2])
+    match = ScriptedMatch(config, team, types, 6, seed=1, autoreset=False)
+    start = match.state.player_pos[:, :2].clone()
+    for _ in range(10):
+        match.step()
+    moved = (match.state.player_pos[:, :2] - start).norm(dim=-1).amax(dim=1)
+    assert (moved[types == 1] == 0).all()  # statues
+    assert (moved[types != 1] > 1.0).all()  # everyone else plays
+
+
+def test_registered_names_and_module_paths_resolve():
+    import envs.hfo.behaviors.examples as examples
+
+    assert isinstance(resolve_teammate("kick_and_rush"), examples.KickAndRush)
+    assert resolve_teammate("sharpshooter") == STYLES["sharpshooter"]
+    register_teammate("test_lazy", OffenseStyle(off_ball_power=40.0))
+    try:
+        assert resolve_teammate("test_lazy").off_ball_power == 40.0
+        with pytest.raises(ValueError, match="already registered"):
+            register_teammate("test_lazy", OffenseStyle())
+    finally:
+        TEAMMATES.pop("test_lazy")
+
+
+def test_teammates_pass_to_the_player_in_the_ad_hoc_slot():
+    # offense player 0 is where the ad hoc agent plays: scripted teammates must pass to it
+    config = HFOConfig.preset("limited")
+    team = ScriptedTeam(config, ["possession"])
+    match = ScriptedMatch(config, team, 0, 256, seed=2, autoreset=False)
+    passes_to_slot0 = 0
+    while not bool(match.state.done.all()):
+        before = match.memory.receiver.clone()
+        match.step()
+        passes_to_slot0 += int(((match.memory.receiver == 0) & (before != 0)).sum())
+    assert passes_to_slot0 > 20
+
+
+@pytest.mark.parametrize(("preset", "num_offense"), [("limited", 1), ("full", 3)])
+def test_down_one_teams_run_and_sometimes_score(preset, num_offense):
+    config = HFOConfig.preset(preset, num_offense=num_offense)
+    team = ScriptedTeam(config)
+    types = torch.arange(700) % 7
+    match = ScriptedMatch(config, team, types, 700, seed=0, autoreset=False)
+    while not bool(match.state.done.all()):
+        match.step()
+    rate = (match.state.status == Status.GOAL).float().mean().item()
+    assert 0.002 < rate < 0.6  # limited 1v2 scores rarely (about 1 %), full 3v5 about 30 %
+
+
+@pytest.fixture(scope="module")
+def limited_report():
+    return behavior_report("limited", episodes=600, seed=0)
+
+
+def test_behavior_report_types_differ_pairwise(limited_report):
+    pairs = distinct_pairs(limited_report)
+    assert len(pairs) == 21
+    for (a, b), (stat, ratio) in pairs.items():
+        assert ratio > 1.0, f"{a} and {b} are indistinguishable (best: {stat})"
+    text = limited_report.to_markdown()
+    assert all(name in text for name in STYLES) and all(stat in text for stat in STATS)
+
+
+def test_behavior_report_scoring_is_plausible(limited_report):
+    goals = [t.mean["goal"] for t in limited_report.types]
+    mean = sum(goals) / len(goals)
+    assert 0.15 < mean < 0.5  # the paper's teams scored roughly 0.2-0.45
+    assert min(goals) > 0.02 and max(goals) < 0.85  # no type always or never scores
+    for t in limited_report.types:
+        total = sum(t.mean[s] for s in ("goal", "captured", "out_of_bounds", "out_of_time"))
+        assert total == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+def test_behavior_report_full_2000_episodes():
+    report = behavior_report("full", episodes=2000, seed=0)
+    assert all(ratio > 1.0 for _, ratio in distinct_pairs(report).values())
+    goals = [t.mean["goal"] for t in report.types]
+    assert 0.15 < sum(goals) / len(goals) < 0.5
