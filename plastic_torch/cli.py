@@ -5,6 +5,7 @@ Commands (each prints where its outputs went):
 * ``bench``  -- simulator throughput and memory, one JSON object of records;
 * ``render`` -- a PNG of a start state and an animated replay (GIF + HTML) of one episode;
 * ``behaviors`` -- the behaviour report of the teammate zoo (a markdown table);
+* ``sanity`` -- scoring rates of random and heuristic ad hoc agents, Down One, scripted teams;
 * ``demo``   -- what ``make demo`` runs: a replay and a short benchmark on the limited preset.
 
 Configs: ``--config configs/limited.toml`` (or ``--preset limited``), then ``--set hfo.key=value``
@@ -92,6 +93,31 @@ def cmd_behaviors(args: argparse.Namespace) -> None:
     print(f"wrote {out}")
 
 
+def cmd_sanity(args: argparse.Namespace) -> None:
+    from envs.hfo.sanity import scoring_rates
+
+    rates = scoring_rates(args.preset, args.episodes, args.seed, args.device)
+    lines = [
+        f"Scoring rates, preset `{args.preset}`, {args.episodes} episodes each, seed {args.seed}:",
+        "",
+        "| who plays | goal | ± s.e. | captured | out of bounds | out of time | decisions/ep |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, r in rates.items():
+        if not r:
+            continue
+        lines.append(
+            f"| {name} | {r['goal']:.3f} | {r['goal_se']:.3f} | {r['captured']:.3f} | "
+            f"{r['out_of_bounds']:.3f} | {r['out_of_time']:.3f} | "
+            f"{r.get('decisions_per_episode', float('nan')):.1f} |"
+        )
+    text = "\n".join(lines) + "\n"
+    out = args.out or RUNS / "sanity" / f"{args.preset}.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(text + f"wrote {out}")
+
+
 def cmd_demo(args: argparse.Namespace) -> None:
     started = time.perf_counter()
     print("== plastic demo: the limited HFO simulator (random low-level commands) ==")
@@ -142,6 +168,14 @@ def build_parser() -> argparse.ArgumentParser:
     behaviors.add_argument("--device", default="cpu")
     behaviors.add_argument("--out", type=Path, default=None, help="the markdown table's path")
     behaviors.set_defaults(func=cmd_behaviors)
+
+    sanity = sub.add_parser("sanity", help="scoring rates of random / heuristic agents, Down One")
+    sanity.add_argument("--preset", default="limited")
+    sanity.add_argument("--episodes", type=int, default=2000)
+    sanity.add_argument("--seed", type=int, default=0)
+    sanity.add_argument("--device", default="cpu")
+    sanity.add_argument("--out", type=Path, default=None)
+    sanity.set_defaults(func=cmd_sanity)
 
     demo = sub.add_parser("demo", help="what `make demo` runs")
     demo.add_argument("--seed", type=int, default=0)

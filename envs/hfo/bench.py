@@ -5,9 +5,9 @@ Each record is measured in a fresh subprocess so that its ``peak_rss_mb`` is its
     {"name": "sim/limited/random_commands", "num_envs": 4096, "cycles_per_s": ...,
      "episodes_per_s": ..., "peak_rss_mb": ..., "device": "cpu", "threads": 2}
 
-``cycles_per_s`` counts simulated cycles summed over the batch (B x steps per second).
-Scenarios register themselves in :data:`SCENARIOS`; a scenario builds a simulator and a
-``step()`` closure that advances it by one cycle (auto-resetting ended episodes).
+``cycles_per_s`` counts simulated cycles summed over the batch; ``decisions_per_s`` (env records
+only) the ad hoc agent's decisions. Scenarios live in :data:`SCENARIOS`; a scenario builds a
+``step()`` closure that advances its batch and returns ``(cycles, episodes ended, decisions)``.
 """
 
 from __future__ import annotations
@@ -29,8 +29,9 @@ from envs.hfo.state import Commands
 
 __all__ = ["SCENARIOS", "BenchRecord", "register_scenario", "run_record", "run_suite"]
 
-#: A scenario: (batch_size, device, seed) -> (simulator, step function).
-Scenario = Callable[[int, str, int], tuple[HFOSimulator, Callable[[], None]]]
+#: A scenario: (batch_size, device, seed) -> a step function returning
+#: (cycles simulated, episodes ended, decisions taken) summed over the batch.
+Scenario = Callable[[int, str, int], Callable[[], tuple[int, int, int]]]
 SCENARIOS: dict[str, Scenario] = {}
 
 
@@ -51,12 +52,21 @@ def _random_commands(preset: str) -> Scenario:
         pool = [Commands.random(batch_size, config.num_players, gen, device) for _ in range(16)]
         counter = iter(range(1 << 62))
 
-        def step() -> None:
-            sim.step(pool[next(counter) % len(pool)])
-
-        return sim, step
+        return _cycle_stepper(sim, lambda: sim.step(pool[next(counter) % len(pool)]))
 
     return build
+
+
+def _cycle_stepper(sim: HFOSimulator, advance: Callable[[], object]):
+    """Wrap a one-cycle ``advance`` of an auto-resetting batch as a scenario step."""
+
+    def step() -> tuple[int, int, int]:
+        before = sim.state.cycle
+        advance()
+        # an episode restarted by the reset has a cycle counter that did not grow
+        return sim.batch_size, int((sim.state.cycle <= before).sum()), 0
+
+    return step
 
 
 def _scripted(preset: str) -> Scenario:
@@ -69,7 +79,29 @@ def _scripted(preset: str) -> Scenario:
         team = ScriptedTeam(config, tuple(STYLES), device=device)
         types = torch.arange(batch_size, device=device) % len(STYLES)
         match = ScriptedMatch(config, team, types, batch_size, device=device, seed=seed)
-        return match.sim, match.step
+        return _cycle_stepper(match.sim, match.step)
+
+    return build
+
+
+def _env_random_actions(preset: str) -> Scenario:
+    """The torchrl environment: random legal high-level actions, decisions per second."""
+
+    def build(batch_size: int, device: str, seed: int):
+        from envs.hfo.env import make_env
+        from envs.hfo.policies import RandomLegalPolicy
+
+        env = make_env(preset, num_envs=batch_size, device=device, seed=seed)
+        policy = RandomLegalPolicy(seed, device)
+        holder = {"td": env.reset()}
+
+        def step() -> tuple[int, int, int]:
+            td = env.step(policy(holder["td"]))["next"]
+            done = td["done"]
+            holder["td"] = env.reset(td.set("_reset", done.clone())) if done.any() else td
+            return int(td["cycles"].sum()), int(done.sum()), batch_size
+
+        return step
 
     return build
 
@@ -78,6 +110,8 @@ SCENARIOS["sim/limited/random_commands"] = _random_commands("limited")
 SCENARIOS["sim/full/random_commands"] = _random_commands("full")
 SCENARIOS["sim/limited/scripted"] = _scripted("limited")
 SCENARIOS["sim/full/scripted"] = _scripted("full")
+SCENARIOS["env/limited/random_actions"] = _env_random_actions("limited")
+SCENARIOS["env/full/random_actions"] = _env_random_actions("full")
 
 
 @dataclass
@@ -86,6 +120,7 @@ class BenchRecord:
     num_envs: int
     cycles_per_s: float
     episodes_per_s: float
+    decisions_per_s: float | None
     peak_rss_mb: float
     device: str
     threads: int
@@ -97,27 +132,24 @@ def run_record(
     """Measure one scenario in this process: warm up, then step for ``seconds``."""
     if name not in SCENARIOS:
         raise KeyError(f"unknown benchmark {name!r}; known: {sorted(SCENARIOS)}")
-    sim, step = SCENARIOS[name](batch_size, device, seed)
-    for _ in range(10):
+    step = SCENARIOS[name](batch_size, device, seed)
+    for _ in range(5):
         step()
     _sync(device)
-    steps, ended = 0, 0
+    cycles = ended = decisions = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
-        for _ in range(10):
-            sim_before = sim.state.cycle
-            step()
-            # an episode restarted by autoreset has a cycle counter that did not grow
-            ended += int((sim.state.cycle <= sim_before).sum())
-        steps += 10
+        c, e, d = step()
+        cycles, ended, decisions = cycles + c, ended + e, decisions + d
     _sync(device)
     elapsed = time.perf_counter() - start
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return BenchRecord(
         name=name,
         num_envs=batch_size,
-        cycles_per_s=round(steps * batch_size / elapsed, 1),
+        cycles_per_s=round(cycles / elapsed, 1),
         episodes_per_s=round(ended / elapsed, 1),
+        decisions_per_s=round(decisions / elapsed, 1) if decisions else None,
         peak_rss_mb=round(peak_kb / 1024, 1),
         device=device,
         threads=torch.get_num_threads(),

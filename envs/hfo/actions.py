@@ -1,0 +1,305 @@
+"""The ad hoc agent's high-level actions (the paper's options), batched over episodes.
+
+The agent is offense player 0. Action indices, with T teammates (1 in limited, 3 in full HFO):
+
+====================  =====================================================================
+index                 action
+====================  =====================================================================
+0                     SHOOT -- the safest of 25 targets across the goal mouth, at 2.7 m/cycle
+1                     SHORT_DRIBBLE -- kick the ball 3 m ahead in the safest of 16 directions
+                      (favouring the goal) and follow it until it is in reach again
+2                     LONG_DRIBBLE -- kick it 10 m ahead the same way and chase it
+3 .. 2 + T            PASS_i -- pass to teammate i (teammates ordered by distance from the
+                      agent, as in HFO); the receiver is told and goes for the ball
+3 + T                 STAY -- stand still
+4 + T                 TO_BALL -- move towards the ball
+5 + T                 TO_GOAL -- move towards the opposing goal
+6 + T                 TO_TEAMMATE / 7 + T FROM_TEAMMATE -- towards / away from the nearest
+                      teammate
+8 + T                 TO_OPPONENT / 9 + T FROM_OPPONENT -- towards / away from the nearest
+                      opponent
+====================  =====================================================================
+
+On-ball actions (``0 .. 2 + T``) are legal when the ball is within the agent's kickable distance;
+the off-ball moves otherwise. An on-ball action lasts until its kick is made and then until a
+player (any) has the ball in reach again or the episode ends; an off-ball move lasts
+``off_ball_cycles`` cycles, or less if the agent comes to have the ball or the episode ends.
+Every option also stops after ``max_option_cycles``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from envs.hfo.geometry import direction_deg
+from envs.hfo.params import ServerParams
+from envs.hfo.physics import vec_norm
+from envs.hfo.skills import Action, Intercept, go_to, kick_margins, kick_speed_for_arrival, kick_to
+from envs.hfo.state import WorldState
+
+__all__ = [
+    "OFF_BALL_NAMES",
+    "ActionSet",
+    "OptionState",
+    "agent_commands",
+    "begin_options",
+    "update_options",
+]
+
+SHOT_TARGETS = 25
+SHOT_SPEED = 2.7  # m/cycle
+DRIBBLE_DIRECTIONS = 16
+SHORT_DRIBBLE = 3.0  # m
+LONG_DRIBBLE = 10.0  # m
+PASS_ARRIVAL = 1.2  # m/cycle at the receiver
+AWAY_STEP = 5.0  # m, how far an "away from" move aims
+OFF_BALL_NAMES = (
+    "STAY",
+    "TO_BALL",
+    "TO_GOAL",
+    "TO_TEAMMATE",
+    "FROM_TEAMMATE",
+    "TO_OPPONENT",
+    "FROM_OPPONENT",
+)
+
+
+@dataclass(frozen=True)
+class ActionSet:
+    """The action indices for a team of ``num_teammates`` teammates."""
+
+    num_teammates: int
+
+    @property
+    def num_on_ball(self) -> int:
+        return 3 + self.num_teammates
+
+    @property
+    def num_actions(self) -> int:
+        return self.num_on_ball + len(OFF_BALL_NAMES)
+
+    @property
+    def names(self) -> list[str]:
+        passes = [f"PASS{i}" for i in range(self.num_teammates)]
+        return ["SHOOT", "SHORT_DRIBBLE", "LONG_DRIBBLE", *passes, *OFF_BALL_NAMES]
+
+    def legal_mask(self, has_ball: torch.Tensor) -> torch.Tensor:
+        """``[B]`` bool -> ``[B, A]`` bool: on-ball actions with the ball, off-ball without."""
+        on = torch.arange(self.num_actions, device=has_ball.device) < self.num_on_ball
+        return torch.where(has_ball[:, None], on[None], ~on[None])
+
+
+@dataclass(frozen=True)
+class OptionState:
+    """The agent's running option in each episode."""
+
+    action: torch.Tensor  # [B] long
+    target: torch.Tensor  # [B, 2] the kick's target (on-ball actions)
+    speed: torch.Tensor  # [B] the kick's speed
+    receiver: torch.Tensor  # [B] long, the offense index a pass is for (-1 otherwise)
+    released: torch.Tensor  # [B] bool, the kick has been made
+    cycles: torch.Tensor  # [B] long, cycles the option has run
+    running: torch.Tensor  # [B] bool
+
+    @classmethod
+    def idle(cls, batch_size: int, device="cpu") -> OptionState:
+        zeros = torch.zeros(batch_size, device=device)
+        long0 = torch.zeros(batch_size, dtype=torch.long, device=device)
+        false = torch.zeros(batch_size, dtype=torch.bool, device=device)
+        return cls(
+            long0,
+            torch.zeros(batch_size, 2, device=device),
+            zeros,
+            long0 - 1,
+            false,
+            long0.clone(),
+            false.clone(),
+        )
+
+
+def teammate_order(state: WorldState) -> torch.Tensor:
+    """``[B, T]`` offense indices of the agent's teammates, nearest first (ties by index)."""
+    n_off = state.num_offense
+    mates = state.player_pos[:, 1:n_off]  # [B, T, 2]
+    dist = vec_norm(mates - state.player_pos[:, :1])
+    return dist.argsort(dim=1, stable=True) + 1
+
+
+def _agent_has_ball(state: WorldState, server: ServerParams) -> torch.Tensor:
+    return vec_norm(state.player_pos[:, 0] - state.ball_pos) <= server.kickable_area
+
+
+def begin_options(
+    state: WorldState, action: torch.Tensor, actions: ActionSet, server: ServerParams
+) -> OptionState:
+    """Start each episode's option: choose the kick's target and speed for on-ball actions.
+
+    Args:
+        action: ``[B]`` long, legal for each episode (see :meth:`ActionSet.legal_mask`).
+    """
+    batch, dev = state.batch_size, state.device
+    n_off = state.num_offense
+    opt = OptionState.idle(batch, dev)
+    target, speed = opt.target.clone(), opt.speed.clone()
+    receiver = opt.receiver.clone()
+    ball = state.ball_pos
+    opponents = state.player_pos[:, n_off:]
+
+    on = (action < actions.num_on_ball).nonzero().squeeze(1)
+    if on.numel() > 0:
+        a = action[on]
+        shoot_t, shoot_v = _best_shot(ball[on], opponents[on], server)
+        short_t, short_v = _best_dribble(ball[on], opponents[on], SHORT_DRIBBLE, server)
+        long_t, long_v = _best_dribble(ball[on], opponents[on], LONG_DRIBBLE, server)
+        t = torch.where((a == 0)[:, None], shoot_t, torch.where((a == 1)[:, None], short_t, long_t))
+        v = torch.where(a == 0, shoot_v, torch.where(a == 1, short_v, long_v))
+        if actions.num_teammates > 0:
+            order = teammate_order(state)[on]  # [H, T]
+            mate = order.gather(1, (a - 3).clamp(0, actions.num_teammates - 1)[:, None])[:, 0]
+            mate_pos = state.player_pos[on, mate]
+            dist = vec_norm(mate_pos - ball[on])
+            is_pass = a >= 3
+            t = torch.where(is_pass[:, None], mate_pos, t)
+            v = torch.where(is_pass, kick_speed_for_arrival(dist, PASS_ARRIVAL, server), v)
+            receiver[on] = torch.where(is_pass, mate, -1)
+        target[on], speed[on] = t, v
+    return OptionState(
+        action=action,
+        target=target,
+        speed=speed,
+        receiver=receiver,
+        released=opt.released,
+        cycles=opt.cycles,
+        running=torch.ones(batch, dtype=torch.bool, device=dev),
+    )
+
+
+def _best_shot(ball, opponents, server: ServerParams):
+    """``[H, 2]`` target, ``[H]`` speed of the safest of the goal-mouth targets."""
+    H, dev = ball.shape[0], ball.device
+    half = server.goal_half_width - 0.5
+    ys = torch.linspace(-half, half, SHOT_TARGETS, device=dev)
+    targets = torch.stack((torch.full_like(ys, server.goal_line_x + 1.0), ys), -1).expand(H, -1, -1)
+    speeds = torch.full((H, SHOT_TARGETS), SHOT_SPEED, device=dev)
+    best = kick_margins(ball, targets, speeds, opponents, server).argmin(dim=1)
+    return targets[torch.arange(H, device=dev), best], speeds[:, 0]
+
+
+def _best_dribble(ball, opponents, length: float, server: ServerParams):
+    """The safest of 16 directions (goalward preferred) for a kick ``length`` m ahead."""
+    H, dev = ball.shape[0], ball.device
+    goal_dir = direction_deg(torch.tensor([server.goal_line_x, 0.0], device=dev) - ball)  # [H]
+    turns = torch.linspace(-180.0, 180.0, DRIBBLE_DIRECTIONS + 1, device=dev)[:-1]
+    rad = torch.deg2rad(goal_dir[:, None] + turns)
+    targets = ball[:, None] + torch.stack((rad.cos(), rad.sin()), -1) * length  # [H, D, 2]
+    cycles = length / 0.9 + 1.0
+    v0 = length * (1 - server.ball_decay) / (1 - server.ball_decay**cycles)
+    speeds = torch.full((H, DRIBBLE_DIRECTIONS), v0, device=dev)
+    margin = kick_margins(ball, targets, speeds, opponents, server)
+    x, y = targets[..., 0], targets[..., 1]
+    inside = (x > 1.0) & (x < server.goal_line_x - 1.0) & (y.abs() < server.pitch_width / 2 - 1.0)
+    safety = (-margin).clamp(max=5.0)
+    score = torch.where(inside, torch.cos(torch.deg2rad(turns)) + 0.1 * safety, -math.inf)
+    best = score.argmax(dim=1)
+    return targets[torch.arange(H, device=dev), best], speeds[:, 0]
+
+
+def agent_commands(
+    state: WorldState,
+    opt: OptionState,
+    actions: ActionSet,
+    icpt: Intercept,
+    server: ServerParams,
+) -> tuple[Action, torch.Tensor]:
+    """The agent's command this cycle (``[B]`` action fields) and ``[B]`` bool: a kick released
+    now."""
+    n_off = state.num_offense
+    me, vel, body = state.player_pos[:, 0], state.player_vel[:, 0], state.body[:, 0]
+    ball = state.ball_pos
+    a = opt.action
+    k = a - actions.num_on_ball  # off-ball move index (negative for on-ball actions)
+
+    # off-ball moves and the chase after a dribble: one go_to per episode
+    goal = torch.tensor([server.goal_line_x, 0.0], device=me.device).expand_as(me)
+    mates = state.player_pos[:, 1:n_off]
+    opponents = state.player_pos[:, n_off:]
+    target = me.clone()
+    target = torch.where((k == 1)[:, None], ball, target)
+    target = torch.where((k == 2)[:, None], goal, target)
+    if mates.shape[1] > 0:
+        nearest_mate = _nearest(me, mates)
+        target = torch.where((k == 3)[:, None], nearest_mate, target)
+        target = torch.where((k == 4)[:, None], _away(me, nearest_mate, server), target)
+    if opponents.shape[1] > 0:
+        nearest_opp = _nearest(me, opponents)
+        target = torch.where((k == 5)[:, None], nearest_opp, target)
+        target = torch.where((k == 6)[:, None], _away(me, nearest_opp, server), target)
+    dribbling = (a == 1) | (a == 2)
+    chase = dribbling & opt.released
+    target = torch.where(chase[:, None], icpt.point[:, 0], target)
+    move = go_to(me, vel, body, target, server, torch.where(chase, 0.2, 0.5))
+    stay = k == 0
+    move = Action(torch.where(stay, 0, move.kind), move.power, move.angle)
+
+    # on-ball actions: kick (collecting first when needed) while the ball is in reach
+    released = torch.zeros_like(opt.running)
+    kicking = ((a < actions.num_on_ball) & ~opt.released & _agent_has_ball(state, server)).nonzero()
+    if kicking.numel() > 0:
+        b = kicking[:, 0]
+        kick, rel = kick_to(
+            me[b], vel[b], body[b], ball[b], state.ball_vel[b], opt.target[b], opt.speed[b], server
+        )
+        move = move.put((b,), kick)
+        released[b] = rel
+    return move, released
+
+
+def _nearest(me: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+    """``[B, 2]``, ``[B, M, 2]`` -> ``[B, 2]`` the nearest of ``others``."""
+    idx = vec_norm(others - me[:, None]).argmin(dim=1)
+    return others[torch.arange(me.shape[0], device=me.device), idx]
+
+
+def _away(me: torch.Tensor, other: torch.Tensor, server: ServerParams) -> torch.Tensor:
+    """A point ``AWAY_STEP`` m from ``me`` directly away from ``other``, kept on the half field."""
+    away = me - other
+    point = me + away / vec_norm(away).clamp_min(1e-6)[:, None] * AWAY_STEP
+    x = point[:, 0].clamp(0.5, server.goal_line_x - 0.5)
+    y = point[:, 1].clamp(-server.pitch_width / 2 + 0.5, server.pitch_width / 2 - 0.5)
+    return torch.stack((x, y), dim=-1)
+
+
+def update_options(
+    after: WorldState,
+    opt: OptionState,
+    released_now: torch.Tensor,
+    actions: ActionSet,
+    server: ServerParams,
+    off_ball_cycles: int,
+    max_option_cycles: int,
+) -> OptionState:
+    """Advance the options by the cycle just played and stop the ones that ended."""
+    on_ball = opt.action < actions.num_on_ball
+    released = opt.released | released_now
+    cycles = opt.cycles + opt.running.long()
+    anyone_has_it = (
+        vec_norm(after.player_pos - after.ball_pos[:, None]) <= server.kickable_area
+    ).any(1)
+    agent_has_it = _agent_has_ball(after, server)
+    # on-ball: after the kick, until somebody has the ball; before it, until the agent loses it
+    lost = ~released & ~agent_has_it
+    on_done = (released & anyone_has_it & ~released_now) | lost
+    off_done = (cycles >= off_ball_cycles) | agent_has_it
+    ended = torch.where(on_ball, on_done, off_done) | after.done | (cycles >= max_option_cycles)
+    return OptionState(
+        action=opt.action,
+        target=opt.target,
+        speed=opt.speed,
+        receiver=opt.receiver,
+        released=released,
+        cycles=cycles,
+        running=opt.running & ~ended,
+    )

@@ -1,0 +1,404 @@
+"""``HFOEnv``: Half Field Offense for one ad hoc agent, as a batched torchrl environment.
+
+Description:
+    Barrett & Stone (AAAI 2015), "Cooperating with Unknown Teammates in Complex Domains": an ad hoc
+    agent (offense player 0) joins a team of scripted teammates it was not designed with and
+    attacks the goal at x = +52.5 against a scripted goalie and defenders. The world is this
+    project's batched rcssserver simulator (:mod:`envs.hfo.simulator`); the teammates come from
+    the zoo (:mod:`envs.hfo.behaviors`). One environment step is one *decision* of the agent (an
+    SMDP step): the scripted players and the physics run the cycles of the chosen option inside
+    it, and each episode advances exactly through its own option (episodes whose option ended
+    wait, frozen, while the others finish theirs).
+
+Action Space:
+    ``Categorical(3 + T + 7)`` with T teammates (limited 2v2: 11 actions, full 4v5: 13); the table
+    is in :mod:`envs.hfo.actions`. ``action_mask`` tells which are legal (on-ball actions when
+    the ball is within the agent's kickable distance, the 7 off-ball moves otherwise) and the
+    action spec carries the same mask, so ``env.rand_action()`` samples legal actions. An illegal
+    action raises ``ValueError`` naming the episodes (``illegal_action="raise"``, the default),
+    or is replaced by a documented fallback (``"fallback"``: SHORT_DRIBBLE with the ball, STAY
+    without) and flagged in ``illegal_action``.
+
+Observation Space:
+    ==================  =========  ====================================================
+    key                 shape      meaning
+    ==================  =========  ====================================================
+    observation         [B, F]     the paper's features, normalised to [-1, 1]
+    observation_raw     [B, F]     the same in metres and degrees
+    action_mask         [B, A]     legal actions
+    has_ball            [B, 1]     the agent has the ball in reach
+    teammates           [B, 3T]    each teammate's x, y (m) and body direction (deg), in
+                                   offense-index order (``td`` is before the decision,
+                                   ``td["next"]`` after it: what teammate models learn)
+    ball                [B, 4]     the ball's x, y (m) and velocity (m/cycle)
+    teammate_type       [B]        index of each episode's teammate type
+    status              [B]        the HFO status (``envs.hfo.state.Status``)
+    cycles              [B, 1]     cycles the last decision lasted (tau, for gamma^tau)
+    episode_cycle       [B, 1]     cycles since the episode started
+    ==================  =========  ====================================================
+
+    F = 5 + 3T for the ``paper`` feature set (limited: 8) and 5 + 5T for ``hfo`` (full: 20).
+
+Rewards:
+    -1 per cycle elapsed, +1000 when the offense scores, -1000 at any other end (the paper).
+
+Starting State:
+    The paper's HFO start: ball uniform in x in [0, 13.125] m, |y| <= 27.2 m; attackers on random
+    vertices of a 21 m square around it, shifted by U[0, 10.5] m; goalie on the goal line;
+    defenders uniform in the back half of their half (``envs.hfo.referee.sample_start``).
+
+Episode End:
+    Termination: GOAL, CAPTURED_BY_DEFENSE, OUT_OF_BOUNDS, or OUT_OF_TIME because nobody touched
+    the ball for ``untouched_time`` cycles. Truncation: OUT_OF_TIME at the ``time_limit`` (500
+    cycles). Both pay the -1000 of a non-goal end, as in the paper.
+
+Arguments:
+    See :func:`make_env`.
+
+Version History:
+    * v0: first version (this project's simulator 0.1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from envs.hfo.actions import ActionSet, OptionState, agent_commands, begin_options, update_options
+from envs.hfo.behaviors import STYLES, ScriptedTeam, TeamMemory
+from envs.hfo.behaviors.team import TeammateSpec
+from envs.hfo.features import PRESET_FEATURE_SETS, compute_features, num_features
+from envs.hfo.params import HFOConfig
+from envs.hfo.physics import vec_norm
+from envs.hfo.simulator import HFOSimulator
+from envs.hfo.state import Commands, Status, WorldState
+
+__all__ = ["HFOEnv", "make_env"]
+
+ENV_VERSION = "v0"
+GOAL_REWARD = 1000.0
+LOSS_REWARD = -1000.0
+CYCLE_REWARD = -1.0
+
+
+class HFOEnv(EnvBase):
+    """Batched HFO for the ad hoc agent (see the module docstring for the full description).
+
+    Args:
+        config: the task (team sizes, rules, noise).
+        num_envs: B, the number of episodes stepped together.
+        teammates: the teammate types the episodes draw from (names, ``module:Class`` paths,
+            styles or behaviours).
+        teammate_types: ``[B]`` long, each episode's type (index into ``teammates``); default:
+            episode ``b`` plays with type ``b % len(teammates)``. Kept across resets; change it
+            with :meth:`set_teammate_types`.
+        feature_set: ``"paper"`` (5 + 3T) or ``"hfo"`` (5 + 5T).
+        off_ball_cycles: cycles an off-ball move lasts (default 5: ~10-20 decisions/episode).
+        max_option_cycles: cycles after which any option is cut short.
+        defense: a defense preset name (default: by team size).
+        illegal_action: ``"raise"`` or ``"fallback"``.
+        device, seed: where the tensors live; the simulator's seed.
+    """
+
+    batch_locked = True
+
+    def __init__(
+        self,
+        config: HFOConfig,
+        num_envs: int,
+        teammates: Sequence[TeammateSpec] = tuple(STYLES),
+        teammate_types: torch.Tensor | None = None,
+        feature_set: str = "paper",
+        off_ball_cycles: int = 5,
+        max_option_cycles: int = 100,
+        defense: str | None = None,
+        illegal_action: str = "raise",
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ) -> None:
+        if config.num_offense < 1:
+            raise ValueError("HFOEnv needs at least the ad hoc agent on offense")
+        if illegal_action not in ("raise", "fallback"):
+            raise ValueError(f"illegal_action = {illegal_action!r}; allowed: 'raise', 'fallback'")
+        if off_ball_cycles < 1 or max_option_cycles < off_ball_cycles:
+            raise ValueError(
+                f"off_ball_cycles = {off_ball_cycles}, max_option_cycles = {max_option_cycles}: "
+                "need 1 <= off_ball_cycles <= max_option_cycles"
+            )
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.config = config
+        self.server = config.server
+        self.num_envs = num_envs
+        self.feature_set = feature_set
+        self.off_ball_cycles = off_ball_cycles
+        self.max_option_cycles = max_option_cycles
+        self.illegal_action = illegal_action
+        self.actions = ActionSet(config.num_offense - 1)
+        self.team = ScriptedTeam(config, teammates, defense, self.device)
+        self.sim = HFOSimulator(config, num_envs, self.device, seed)
+        self.memory = TeamMemory.empty(num_envs, config.num_players, self.device)
+        if teammate_types is None:
+            teammate_types = torch.arange(num_envs) % len(self.team.types)
+        self.set_teammate_types(teammate_types)
+        self._make_specs()
+
+    # ------------------------------------------------------------------ specs
+    def _make_specs(self) -> None:
+        B, T = self.num_envs, self.actions.num_teammates
+        F = num_features(self.feature_set, T)
+        A = self.actions.num_actions
+        dev = self.device
+        self.observation_spec = Composite(
+            observation=Bounded(-1.0, 1.0, shape=(B, F), device=dev),
+            observation_raw=Unbounded(shape=(B, F), device=dev),
+            action_mask=Binary(n=A, shape=(B, A), dtype=torch.bool, device=dev),
+            has_ball=Binary(n=1, shape=(B, 1), dtype=torch.bool, device=dev),
+            teammates=Unbounded(shape=(B, 3 * T), device=dev),
+            ball=Unbounded(shape=(B, 4), device=dev),
+            teammate_type=Categorical(len(self.team.types), shape=(B,), device=dev),
+            status=Categorical(5, shape=(B,), device=dev),
+            cycles=Unbounded(shape=(B, 1), dtype=torch.int64, device=dev),
+            episode_cycle=Unbounded(shape=(B, 1), dtype=torch.int64, device=dev),
+            illegal_action=Binary(n=1, shape=(B, 1), dtype=torch.bool, device=dev),
+            shape=(B,),
+            device=dev,
+        )
+        self.action_spec = Categorical(A, shape=(B,), device=dev)
+        self.reward_spec = Unbounded(shape=(B, 1), device=dev)
+        self.done_spec = Composite(
+            done=Binary(n=1, shape=(B, 1), dtype=torch.bool, device=dev),
+            terminated=Binary(n=1, shape=(B, 1), dtype=torch.bool, device=dev),
+            truncated=Binary(n=1, shape=(B, 1), dtype=torch.bool, device=dev),
+            shape=(B,),
+            device=dev,
+        )
+
+    # ------------------------------------------------------------------ public helpers
+    @property
+    def state(self) -> WorldState:
+        return self.sim.state
+
+    @property
+    def action_names(self) -> list[str]:
+        return self.actions.names
+
+    @property
+    def teammate_names(self) -> list[str]:
+        return self.team.names
+
+    def set_teammate_types(self, teammate_types: torch.Tensor | int) -> None:
+        """Set each episode's teammate type (``[B]`` long or one int); takes effect at once."""
+        if isinstance(teammate_types, int):
+            teammate_types = torch.full((self.num_envs,), teammate_types, dtype=torch.long)
+        teammate_types = torch.as_tensor(teammate_types, dtype=torch.long)
+        if teammate_types.shape != (self.num_envs,):
+            raise ValueError(
+                f"teammate_types must be [{self.num_envs}], got {tuple(teammate_types.shape)}"
+            )
+        n = len(self.team.types)
+        if teammate_types.min() < 0 or teammate_types.max() >= n:
+            raise ValueError(f"teammate_types must lie in 0..{n - 1} (the {n} teammate types)")
+        self.teammate_types = teammate_types.to(self.device)
+
+    def legal_mask(self) -> torch.Tensor:  # [B, A]
+        return self.actions.legal_mask(self._agent_has_ball(self.sim.state))
+
+    # ------------------------------------------------------------------ torchrl API
+    def _set_seed(self, seed: int | None) -> None:
+        self.sim.seed(0 if seed is None else seed)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if mask is not None:
+            mask = mask.reshape(self.num_envs).to(self.device)
+        self.sim.reset(mask)
+        reset_all = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+        self.memory = self.memory.reset(reset_all if mask is None else mask)
+        zeros = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
+        out = self._observe(self.sim.state, cycles=zeros)
+        out.update(self._done_flags(self.sim.state))
+        return out
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action").reshape(self.num_envs).to(self.device).long()
+        state = self.sim.state
+        legal = self.legal_mask()
+        ok = legal.gather(1, action.clamp(0, self.actions.num_actions - 1)[:, None])[:, 0]
+        ok &= (action >= 0) & (action < self.actions.num_actions)
+        ok |= state.done  # an ended episode waiting for its reset may get anything
+        illegal = ~ok
+        if bool(illegal.any()):
+            if self.illegal_action == "raise":
+                bad = illegal.nonzero().squeeze(1)[:8].tolist()
+                last_on_ball = self.actions.num_on_ball - 1
+                raise ValueError(
+                    f"illegal actions in episodes {bad}: on-ball actions (0..{last_on_ball}) need "
+                    "the ball in reach, off-ball moves need it out of reach; see 'action_mask'"
+                )
+            fallback = torch.where(self._agent_has_ball(state), 1, self.actions.num_on_ball)
+            action = torch.where(illegal, fallback, action)
+
+        reward, cycles = self._run_option(action)
+        state = self.sim.state
+        out = self._observe(state, cycles=cycles[:, None])
+        out.set("illegal_action", illegal[:, None])
+        out.set("reward", reward[:, None])
+        out.update(self._done_flags(state))
+        return out
+
+    # ------------------------------------------------------------------ internals
+    def _run_option(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Play every episode's option to its end; ``(reward [B], cycles [B])``."""
+        state, memory = self.sim.state, self.memory
+        opt = begin_options(state, action, self.actions, self.server)
+        opt = opt.__class__(**{**opt.__dict__, "running": ~state.done})
+        was_done = state.done
+        cycles = torch.zeros(self.num_envs, dtype=torch.int64, device=self.device)
+        while bool(opt.running.any()):
+            commands, new_memory, icpt = self.team.act(state, memory, self.teammate_types)
+            agent, released = agent_commands(state, opt, self.actions, icpt, self.server)
+            commands = _override_agent(commands, agent)
+            new_state = self.sim.advance(state, commands)
+            new_memory = _tell_receiver(new_memory, opt, released)
+            frozen = ~opt.running
+            if bool(frozen.any()):
+                new_state = new_state.where(frozen, state)
+                new_memory = _where_memory(frozen, memory, new_memory)
+            cycles += opt.running.long()
+            opt = update_options(
+                new_state,
+                opt,
+                released,
+                self.actions,
+                self.server,
+                self.off_ball_cycles,
+                self.max_option_cycles,
+            )
+            state, memory = new_state, new_memory
+        self.sim.state, self.memory = state, memory
+        ended = state.done & ~was_done
+        goal = state.status == Status.GOAL
+        reward = CYCLE_REWARD * cycles.float()
+        reward = reward + torch.where(ended & goal, GOAL_REWARD, 0.0)
+        reward = reward + torch.where(ended & ~goal, LOSS_REWARD, 0.0)
+        return reward, cycles
+
+    def _agent_has_ball(self, state: WorldState) -> torch.Tensor:
+        return vec_norm(state.player_pos[:, 0] - state.ball_pos) <= self.server.kickable_area
+
+    def _observe(self, state: WorldState, cycles: torch.Tensor) -> TensorDict:
+        feats = compute_features(state, self.feature_set, self.server)
+        has_ball = self._agent_has_ball(state)
+        n_off = state.num_offense
+        mates = torch.cat(
+            (state.player_pos[:, 1:n_off], state.body[:, 1:n_off, None]), dim=-1
+        )  # [B, T, 3]
+        mask = self.actions.legal_mask(has_ball)
+        self.action_spec.update_mask(mask)
+        return TensorDict(
+            {
+                "observation": feats.normalized,
+                "observation_raw": feats.raw,
+                "action_mask": mask,
+                "has_ball": has_ball[:, None],
+                "teammates": mates.reshape(self.num_envs, -1),
+                "ball": torch.cat((state.ball_pos, state.ball_vel), dim=-1),
+                "teammate_type": self.teammate_types.clone(),
+                "status": state.status.clone(),
+                "cycles": cycles,
+                "episode_cycle": state.cycle.long()[:, None],
+                "illegal_action": torch.zeros(
+                    self.num_envs, 1, dtype=torch.bool, device=self.device
+                ),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+
+    def _done_flags(self, state: WorldState) -> dict[str, torch.Tensor]:
+        done = state.done
+        truncated = (
+            done & (state.status == Status.OUT_OF_TIME) & (state.cycle >= self.config.time_limit)
+        )
+        return {
+            "done": done[:, None],
+            "terminated": (done & ~truncated)[:, None],
+            "truncated": truncated[:, None],
+        }
+
+
+def _override_agent(commands: Commands, agent) -> Commands:
+    """Replace offense player 0's scripted command by the agent's."""
+    kind, power, angle = commands.kind.clone(), commands.power.clone(), commands.angle.clone()
+    kind[:, 0], power[:, 0], angle[:, 0] = agent.kind, agent.power, agent.angle
+    return Commands(kind=kind, power=power, angle=angle)
+
+
+def _tell_receiver(memory: TeamMemory, opt: OptionState, released: torch.Tensor) -> TeamMemory:
+    """A pass the agent has just made is for ``opt.receiver``: the team goes by it."""
+    passed = released & (opt.receiver >= 0)
+    if not bool(passed.any()):
+        return memory
+    return memory.replace(
+        receiver=torch.where(passed, opt.receiver, memory.receiver),
+        receive_at=torch.where(passed[:, None], opt.target, memory.receive_at),
+    )
+
+
+def _where_memory(mask: torch.Tensor, old: TeamMemory, new: TeamMemory) -> TeamMemory:
+    """``old`` for the episodes in ``mask``, ``new`` elsewhere."""
+    import dataclasses
+
+    idx = mask.nonzero().squeeze(1)
+    return new.replace(
+        **{
+            f.name: getattr(new, f.name).index_copy(0, idx, getattr(old, f.name)[idx])
+            for f in dataclasses.fields(new)
+        }
+    )
+
+
+def make_env(
+    preset: str = "limited",
+    num_envs: int = 64,
+    device: torch.device | str = "cpu",
+    seed: int = 0,
+    teammates: TeammateSpec | Sequence[TeammateSpec] | None = None,
+    teammate_types: torch.Tensor | None = None,
+    feature_set: str | None = None,
+    config: HFOConfig | None = None,
+    **kwargs,
+) -> HFOEnv:
+    """An :class:`HFOEnv` for a preset.
+
+    Args:
+        preset: ``limited`` (2v2, the ``paper`` features) or ``full`` (4v5, the ``hfo`` features),
+            or another :data:`envs.hfo.params.PRESETS` name.
+        num_envs: episodes stepped together.
+        teammates: one type for all episodes, or a list the episodes draw from (default: the
+            seven built-in styles, spread over the batch).
+        teammate_types: ``[B]`` indices into ``teammates`` (default ``b % len(teammates)``).
+        feature_set: default by preset.
+        config: a full task config (overrides ``preset``).
+        **kwargs: passed to :class:`HFOEnv` (``off_ball_cycles``, ``illegal_action``, ...).
+    """
+    config = config or HFOConfig.preset(preset)
+    if teammates is None:
+        teammates = tuple(STYLES)
+    elif isinstance(teammates, (str,)) or not isinstance(teammates, Sequence):
+        teammates = (teammates,)
+    feature_set = feature_set or PRESET_FEATURE_SETS.get(preset, "paper")
+    return HFOEnv(
+        config,
+        num_envs,
+        teammates=teammates,
+        teammate_types=teammate_types,
+        feature_set=feature_set,
+        device=device,
+        seed=seed,
+        **kwargs,
+    )

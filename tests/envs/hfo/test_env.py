@@ -1,0 +1,214 @@
+"""HFOEnv: torchrl specs, the options' effects, masks, collectors and the sanity bounds."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.envs.utils import check_env_specs
+
+from envs.hfo.env import HFOEnv, make_env
+from envs.hfo.params import HFOConfig
+from envs.hfo.policies import RandomLegalPolicy
+from envs.hfo.state import Status, WorldState
+
+
+@pytest.mark.parametrize("preset", ["limited", "full"])
+def test_check_env_specs(preset):
+    env = make_env(preset, num_envs=8, seed=0)
+    check_env_specs(env)
+    assert env.observation_spec["observation"].shape[-1] == (8 if preset == "limited" else 20)
+    assert env.action_spec.n == (11 if preset == "limited" else 13)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_check_env_specs_cuda():
+    check_env_specs(make_env("limited", num_envs=8, device="cuda"))
+
+
+def place(env: HFOEnv, ball, players, ball_vel=None, body=None):
+    """Put every episode of ``env`` in the same hand-built state."""
+    B = env.num_envs
+    state = WorldState.from_positions(
+        torch.tensor([ball]).repeat(B, 1),
+        torch.tensor([players]).repeat(B, 1, 1),
+        env.config.num_offense,
+        ball_vel=None if ball_vel is None else torch.tensor([ball_vel]).repeat(B, 1),
+        body=None if body is None else torch.tensor([body]).repeat(B, 1),
+    )
+    env.sim.state = state
+    env.memory = env.memory.reset(torch.ones(B, dtype=torch.bool))
+
+
+def act(env: HFOEnv, action: int):
+    td = TensorDict({"action": torch.full((env.num_envs,), action)}, batch_size=[env.num_envs])
+    return env.step(td)["next"]
+
+
+def test_shot_from_10m_at_an_empty_goal_scores():
+    config = HFOConfig(num_offense=2, num_defense=0)
+    env = HFOEnv(config, num_envs=200, seed=1)
+    place(env, [42.6, 0.0], [[42.0, 0.0], [20.0, 10.0]], body=[0.0, 0.0])
+    out = act(env, 0)  # SHOOT
+    goals = (out["status"] == Status.GOAL).float().mean().item()
+    assert goals >= 0.95
+    assert (out["reward"][out["status"] == Status.GOAL] > 900).all()
+
+
+def test_pass_to_an_unmarked_teammate_15m_away_is_received():
+    env = make_env("limited", num_envs=100, seed=2, teammates="possession")
+    # agent with the ball at (20, 0), teammate at (35, 0), defenders far away
+    place(
+        env,
+        [20.6, 0.0],
+        [[20.0, 0.0], [35.0, 0.0], [52.5, 0.0], [45.0, 30.0]],
+        body=[0, 180, 180, 180],
+    )
+    out = act(env, 3)  # PASS0
+    state = env.state
+    mate_dist = (state.player_pos[:, 1] - state.ball_pos).norm(dim=-1)
+    received = (mate_dist <= env.server.kickable_area) & (out["status"] == Status.IN_GAME)
+    assert received.float().mean().item() >= 0.9
+
+
+def test_short_dribble_keeps_the_ball():
+    env = make_env("limited", num_envs=100, seed=3)
+    place(
+        env,
+        [15.6, 0.0],
+        [[15.0, 0.0], [10.0, 20.0], [52.5, 0.0], [45.0, -30.0]],
+        body=[0, 0, 180, 180],
+    )
+    start = env.state.ball_pos.clone()
+    out = act(env, 1)  # SHORT_DRIBBLE
+    kept = out["has_ball"].reshape(-1) & (out["status"] == Status.IN_GAME)
+    assert kept.float().mean().item() >= 0.9
+    moved = (env.state.ball_pos - start).norm(dim=-1)[kept]
+    assert (moved > 1.5).float().mean() > 0.9 and (moved < 6.0).all()
+
+
+@pytest.mark.parametrize(
+    ("name", "reference", "closer"),
+    [
+        ("TO_BALL", "ball", True),
+        ("TO_GOAL", "goal", True),
+        ("TO_TEAMMATE", "teammate", True),
+        ("FROM_TEAMMATE", "teammate", False),
+        ("TO_OPPONENT", "opponent", True),
+        ("FROM_OPPONENT", "opponent", False),
+    ],
+)
+def test_off_ball_moves_change_distance_the_right_way(name, reference, closer):
+    env = make_env("limited", num_envs=50, seed=4, teammates="formation", illegal_action="raise")
+    players = [[20.0, 0.0], [28.0, 8.0], [52.5, 0.0], [27.0, -6.0]]
+    place(env, [10.0, 12.0], players, body=[90.0, 0.0, 180.0, 180.0])
+
+    def reference_point(state):
+        return {
+            "ball": state.ball_pos,
+            "goal": torch.tensor([52.5, 0.0]).expand(env.num_envs, 2),
+            "teammate": state.player_pos[:, 1],
+            "opponent": state.player_pos[:, 3],
+        }[reference]
+
+    # the agent's own displacement along the direction to the reference where it started (the
+    # reference may move too: a marking defender follows the agent)
+    me = env.state.player_pos[:, 0].clone()
+    towards = reference_point(env.state) - me
+    towards = towards / towards.norm(dim=-1, keepdim=True)
+    act(env, env.action_names.index(name))
+    along = ((env.state.player_pos[:, 0] - me) * towards).sum(-1)
+    assert ((along > 0.5) if closer else (along < -0.5)).float().mean().item() > 0.9
+
+
+def test_stay_keeps_the_agent_in_place():
+    env = make_env("limited", num_envs=10, seed=5)
+    place(env, [10.0, 12.0], [[20.0, 0.0], [28.0, 8.0], [52.5, 0.0], [27.0, -6.0]])
+    start = env.state.player_pos[:, 0].clone()
+    act(env, env.action_names.index("STAY"))
+    assert (env.state.player_pos[:, 0] - start).norm(dim=-1).max().item() < 0.05
+
+
+def test_mask_is_on_ball_with_the_ball_and_off_ball_without():
+    env = make_env("full", num_envs=4, seed=6)
+    place(
+        env,
+        [20.5, 0.0],
+        [[20.0, 0.0], [30, 5], [30, -5], [25, 10], [52.5, 0], [40, 0], [40, 5], [40, -5], [40, 10]],
+    )
+    mask = env.legal_mask()
+    assert mask[:, :6].all() and not mask[:, 6:].any()
+    place(
+        env,
+        [10.5, 0.0],
+        [[20.0, 0.0], [30, 5], [30, -5], [25, 10], [52.5, 0], [40, 0], [40, 5], [40, -5], [40, 10]],
+    )
+    mask = env.legal_mask()
+    assert not mask[:, :6].any() and mask[:, 6:].all()
+
+
+def test_illegal_action_raises_or_falls_back():
+    env = make_env("limited", num_envs=4, seed=7)
+    place(env, [10.0, 12.0], [[20.0, 0.0], [28.0, 8.0], [52.5, 0.0], [27.0, -6.0]])
+    with pytest.raises(ValueError, match="illegal actions in episodes"):
+        act(env, 0)  # SHOOT without the ball
+    env = make_env("limited", num_envs=4, seed=7, illegal_action="fallback")
+    place(env, [10.0, 12.0], [[20.0, 0.0], [28.0, 8.0], [52.5, 0.0], [27.0, -6.0]])
+    start = env.state.player_pos[:, 0].clone()
+    out = act(env, 0)
+    assert out["illegal_action"].all()
+    assert (env.state.player_pos[:, 0] - start).norm(
+        dim=-1
+    ).max().item() < 0.05  # fell back to STAY
+
+
+def test_rewards_count_cycles_and_the_end():
+    env = make_env("limited", num_envs=64, seed=8)
+    td = env.reset()
+    policy = RandomLegalPolicy(0)
+    for _ in range(30):
+        out = env.step(policy(td))["next"]
+        cycles = out["cycles"].reshape(-1).float()
+        reward = out["reward"].reshape(-1)
+        status = out["status"]
+        ended = out["done"].reshape(-1) & (cycles > 0)
+        expected = -cycles + torch.where(
+            ended, torch.where(status == Status.GOAL, 1000.0, -1000.0), 0.0
+        )
+        assert torch.equal(reward, expected)
+        done = out["done"]
+        td = env.reset(out.set("_reset", done.clone())) if done.any() else out
+
+
+def test_collector_keeps_types_and_statuses_consistent_across_resets():
+    types = torch.tensor([0, 3, 6, 1, 5, 2, 4, 0])
+    env = make_env("limited", num_envs=8, seed=9, teammate_types=types)
+    collector = Collector(env, RandomLegalPolicy(1), frames_per_batch=8 * 40, total_frames=8 * 80)
+    resets_seen = 0
+    for batch in collector:
+        assert torch.equal(batch["teammate_type"], types[:, None].expand(8, 40))
+        assert torch.equal(batch["next", "teammate_type"], types[:, None].expand(8, 40))
+        done = batch["next", "done"].squeeze(-1)
+        status = batch["next", "status"]
+        assert torch.equal(done, status != Status.IN_GAME)
+        assert (batch["status"] == Status.IN_GAME).all()  # every decision starts in game
+        resets_seen += int(done.sum())
+    collector.shutdown()
+    assert resets_seen > 5
+
+
+@pytest.fixture(scope="module")
+def sanity_rates():
+    from envs.hfo.sanity import scoring_rates
+
+    return scoring_rates("limited", episodes=700, seed=0)
+
+
+def test_heuristic_agent_beats_random_actions(sanity_rates):
+    rates = sanity_rates
+    assert 0.0 < rates["random"]["goal"] < rates["heuristic"]["goal"] < 0.6
+    assert 0.0 <= rates["down_one"]["goal"] < 0.6
+    assert 0.0 < rates["scripted_team"]["goal"] < 0.8
+    for policy in ("random", "heuristic"):
+        assert 5 < rates[policy]["decisions_per_episode"] < 60
