@@ -61,21 +61,32 @@ def cmd_bench(args: argparse.Namespace) -> None:
 def cmd_render(args: argparse.Namespace) -> Path:
     import torch
 
+    from envs.hfo.behaviors import STYLES
+    from envs.hfo.behaviors.team import ScriptedPolicy, ScriptedTeam
     from envs.hfo.referee import sample_start
     from envs.hfo.render import replay_episode, save_png
 
     config = _hfo_config(args)
-    out = (
-        args.out
-        or RUNS / "render" / f"{args.preset if not args.config else args.config.stem}__{args.seed}"
-    )
+    name = args.config.stem if args.config else args.preset
+    out = args.out or RUNS / "render" / f"{name}__{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
-    gen = torch.Generator().manual_seed(args.seed)
-    png = save_png(sample_start(config, 1, gen), out / "start.png")
-    replay = replay_episode(config, seed=args.seed, max_cycles=args.max_cycles)
-    gif = replay.save_gif(out / "replay.gif")
-    html = replay.save_html(out / "replay.html")
-    print(f"start state: {png}\nreplay:      {gif}\n             {html}")
+    png = save_png(sample_start(config, 1, torch.Generator().manual_seed(args.seed)), out / "start.png")
+    print(f"start state: {png}")
+    types = list(STYLES) if args.teammate == "all" else [args.teammate]
+    for teammate in types:
+        policy = None
+        if teammate != "random":
+            team = ScriptedTeam(config, [teammate])
+            policy = ScriptedPolicy(team, 0)
+        replay = replay_episode(config, policy=policy, seed=args.seed, max_cycles=args.max_cycles)
+        stem = out / teammate
+        replay.save_png(stem.with_suffix(".png"), t=len(replay) // 2)
+        gif = replay.save_gif(stem.with_suffix(".gif")) if args.gif else None
+        html = replay.save_html(stem.with_suffix(".html"), title=f"{name}: {teammate}")
+        from envs.hfo.state import Status
+
+        status = Status(int(replay.final_status)).name
+        print(f"{teammate:13s} {len(replay):4d} frames, {status:20s} {html}" + (f" {gif}" if gif else ""))
     return out
 
 
@@ -122,7 +133,7 @@ def cmd_demo(args: argparse.Namespace) -> None:
     started = time.perf_counter()
     print("== plastic demo: the limited HFO simulator (random low-level commands) ==")
     args.config, args.preset, args.set, args.max_cycles = None, "limited", [], None
-    args.out = RUNS / "demo"
+    args.out, args.teammate, args.gif = RUNS / "demo", "all", False
     cmd_render(args)
     from envs.hfo.bench import run_suite
 
@@ -159,6 +170,10 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--seed", type=int, default=0)
     render.add_argument("--max-cycles", type=int, default=None)
     render.add_argument("--out", type=Path, default=None, help="output folder")
+    render.add_argument(
+        "--teammate", default="all", help="a teammate type, 'all' (each style) or 'random' commands"
+    )
+    render.add_argument("--gif", action="store_true", help="also write animated GIFs")
     render.set_defaults(func=cmd_render)
 
     behaviors = sub.add_parser("behaviors", help="how each teammate type plays (a table)")

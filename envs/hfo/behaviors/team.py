@@ -38,6 +38,7 @@ __all__ = [
     "TEAMMATES",
     "OffenseBehavior",
     "ScriptedMatch",
+    "ScriptedPolicy",
     "ScriptedTeam",
     "register_teammate",
     "resolve_teammate",
@@ -244,3 +245,19 @@ class ScriptedMatch:
             self.sim.reset(done)
             self.memory = self.memory.reset(done)
         return self.sim.state
+
+
+class ScriptedPolicy:
+    """``policy(state) -> Commands`` playing every player by a :class:`ScriptedTeam` (it keeps the
+    team's memory between calls): for scripting a simulator by hand or recording a replay."""
+
+    def __init__(self, team: ScriptedTeam, type_idx: torch.Tensor | int, batch_size: int = 1):
+        if isinstance(type_idx, int):
+            type_idx = torch.full((batch_size,), type_idx, dtype=torch.long)
+        self.team = team
+        self.type_idx = type_idx.to(team.device)
+        self.memory = TeamMemory.empty(len(type_idx), team.config.num_players, team.device)
+
+    def __call__(self, state: WorldState) -> Commands:
+        commands, self.memory, _ = self.team.act(state, self.memory, self.type_idx)
+        return commands
