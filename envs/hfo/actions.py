@@ -133,9 +133,14 @@ def _agent_has_ball(state: WorldState, server: ServerParams) -> torch.Tensor:
 
 
 def begin_options(
-    state: WorldState, action: torch.Tensor, actions: ActionSet, server: ServerParams
+    state: WorldState,
+    action: torch.Tensor,
+    actions: ActionSet,
+    server: ServerParams,
+    which: torch.Tensor | None = None,
 ) -> OptionState:
-    """Start each episode's option: choose the kick's target and speed for on-ball actions.
+    """Start the options of the episodes in ``which`` (``[B]`` bool; all when None): choose each
+    kick's target and speed. Targets are searched only where that action was chosen.
 
     Args:
         action: ``[B]`` long, legal for each episode (see :meth:`ActionSet.legal_mask`).
@@ -147,25 +152,28 @@ def begin_options(
     receiver = opt.receiver.clone()
     ball = state.ball_pos
     opponents = state.player_pos[:, n_off:]
+    chosen = torch.ones_like(action, dtype=torch.bool) if which is None else which
 
-    on = (action < actions.num_on_ball).nonzero().squeeze(1)
-    if on.numel() > 0:
-        a = action[on]
-        shoot_t, shoot_v = _best_shot(ball[on], opponents[on], server)
-        short_t, short_v = _best_dribble(ball[on], opponents[on], SHORT_DRIBBLE, server)
-        long_t, long_v = _best_dribble(ball[on], opponents[on], LONG_DRIBBLE, server)
-        t = torch.where((a == 0)[:, None], shoot_t, torch.where((a == 1)[:, None], short_t, long_t))
-        v = torch.where(a == 0, shoot_v, torch.where(a == 1, short_v, long_v))
-        if actions.num_teammates > 0:
-            order = teammate_order(state)[on]  # [H, T]
-            mate = order.gather(1, (a - 3).clamp(0, actions.num_teammates - 1)[:, None])[:, 0]
-            mate_pos = state.player_pos[on, mate]
-            dist = vec_norm(mate_pos - ball[on])
-            is_pass = a >= 3
-            t = torch.where(is_pass[:, None], mate_pos, t)
-            v = torch.where(is_pass, kick_speed_for_arrival(dist, PASS_ARRIVAL, server), v)
-            receiver[on] = torch.where(is_pass, mate, -1)
-        target[on], speed[on] = t, v
+    def rows(condition: torch.Tensor) -> torch.Tensor:
+        return (chosen & condition).nonzero().squeeze(1)
+
+    for idx, search in (
+        (rows(action == 0), lambda i: _best_shot(ball[i], opponents[i], server)),
+        (rows(action == 1), lambda i: _best_dribble(ball[i], opponents[i], SHORT_DRIBBLE, server)),
+        (rows(action == 2), lambda i: _best_dribble(ball[i], opponents[i], LONG_DRIBBLE, server)),
+    ):
+        if idx.numel() > 0:
+            target[idx], speed[idx] = search(idx)
+    passing = rows((action >= 3) & (action < actions.num_on_ball))
+    if passing.numel() > 0:
+        order = teammate_order(state)[passing]  # [H, T]
+        mate = order.gather(1, (action[passing] - 3)[:, None])[:, 0]
+        mate_pos = state.player_pos[passing, mate]
+        target[passing] = mate_pos
+        speed[passing] = kick_speed_for_arrival(
+            vec_norm(mate_pos - ball[passing]), PASS_ARRIVAL, server
+        )
+        receiver[passing] = mate
     return OptionState(
         action=action,
         target=target,
@@ -173,7 +181,7 @@ def begin_options(
         receiver=receiver,
         released=opt.released,
         cycles=opt.cycles,
-        running=torch.ones(batch, dtype=torch.bool, device=dev),
+        running=chosen.clone(),
     )
 
 

@@ -84,14 +84,14 @@ def _scripted(preset: str) -> Scenario:
     return build
 
 
-def _env_random_actions(preset: str) -> Scenario:
+def _env_random_actions(preset: str, mode: str) -> Scenario:
     """The torchrl environment: random legal high-level actions, decisions per second."""
 
     def build(batch_size: int, device: str, seed: int):
         from envs.hfo.env import make_env
         from envs.hfo.policies import RandomLegalPolicy
 
-        env = make_env(preset, num_envs=batch_size, device=device, seed=seed)
+        env = make_env(preset, num_envs=batch_size, device=device, seed=seed, mode=mode)
         policy = RandomLegalPolicy(seed, device)
         holder = {"td": env.reset()}
 
@@ -99,7 +99,7 @@ def _env_random_actions(preset: str) -> Scenario:
             td = env.step(policy(holder["td"]))["next"]
             done = td["done"]
             holder["td"] = env.reset(td.set("_reset", done.clone())) if done.any() else td
-            return int(td["cycles"].sum()), int(done.sum()), batch_size
+            return int(td["cycles"].sum()), int(done.sum()), int(td["decision"].sum())
 
         return step
 
@@ -110,8 +110,10 @@ SCENARIOS["sim/limited/random_commands"] = _random_commands("limited")
 SCENARIOS["sim/full/random_commands"] = _random_commands("full")
 SCENARIOS["sim/limited/scripted"] = _scripted("limited")
 SCENARIOS["sim/full/scripted"] = _scripted("full")
-SCENARIOS["env/limited/random_actions"] = _env_random_actions("limited")
-SCENARIOS["env/full/random_actions"] = _env_random_actions("full")
+SCENARIOS["env/limited/random_actions"] = _env_random_actions("limited", "async")
+SCENARIOS["env/full/random_actions"] = _env_random_actions("full", "async")
+SCENARIOS["env/limited/random_actions_sync"] = _env_random_actions("limited", "sync")
+SCENARIOS["env/full/random_actions_sync"] = _env_random_actions("full", "sync")
 
 
 @dataclass

@@ -7,8 +7,15 @@ Description:
     project's batched rcssserver simulator (:mod:`envs.hfo.simulator`); the teammates come from
     the zoo (:mod:`envs.hfo.behaviors`). One environment step is one *decision* of the agent (an
     SMDP step): the scripted players and the physics run the cycles of the chosen option inside
-    it, and each episode advances exactly through its own option (episodes whose option ended
-    wait, frozen, while the others finish theirs).
+    it, and each episode advances exactly through its own option.
+
+    Two modes. ``mode="sync"`` (default): every step is one decision in every episode; episodes
+    whose option ended wait, frozen, until the others finish theirs (simple, but at large B most
+    simulated cycles are spent waiting). ``mode="async"``: a step lasts until at least one option
+    ends (usually one cycle at large B); ``decision`` marks the episodes whose option just ended:
+    only they use the next action and have fresh features, and their finished option's
+    transition is in ``option`` (its start observation, action, summed reward, cycles and
+    teammates) -- the same transitions as sync mode, without the waiting.
 
 Action Space:
     ``Categorical(3 + T + 7)`` with T teammates (limited 2v2: 11 actions, full 4v5: 13); the table
@@ -35,6 +42,10 @@ Observation Space:
     status              [B]        the HFO status (``envs.hfo.state.Status``)
     cycles              [B, 1]     cycles the last decision lasted (tau, for gamma^tau)
     episode_cycle       [B, 1]     cycles since the episode started
+    decision            [B, 1]     a new action is asked for (always, in sync mode)
+    option              [B]        the option that just ended: ``observation``,
+                                   ``teammates`` (at its start), ``action``,
+                                   ``reward`` (summed), ``cycles``
     ==================  =========  ====================================================
 
     F = 5 + 3T for the ``paper`` feature set (limited: 8) and 5 + 5T for ``hfo`` (full: 20).
@@ -101,6 +112,7 @@ class HFOEnv(EnvBase):
         max_option_cycles: cycles after which any option is cut short.
         defense: a defense preset name (default: by team size).
         illegal_action: ``"raise"`` or ``"fallback"``.
+        mode: ``"sync"`` (one decision per episode per step) or ``"async"`` (see above).
         device, seed: where the tensors live; the simulator's seed.
     """
 
@@ -117,11 +129,14 @@ class HFOEnv(EnvBase):
         max_option_cycles: int = 100,
         defense: str | None = None,
         illegal_action: str = "raise",
+        mode: str = "sync",
         device: torch.device | str = "cpu",
         seed: int = 0,
     ) -> None:
         if config.num_offense < 1:
             raise ValueError("HFOEnv needs at least the ad hoc agent on offense")
+        if mode not in ("sync", "async"):
+            raise ValueError(f"mode = {mode!r}; allowed: 'sync', 'async'")
         if illegal_action not in ("raise", "fallback"):
             raise ValueError(f"illegal_action = {illegal_action!r}; allowed: 'raise', 'fallback'")
         if off_ball_cycles < 1 or max_option_cycles < off_ball_cycles:
@@ -137,6 +152,7 @@ class HFOEnv(EnvBase):
         self.off_ball_cycles = off_ball_cycles
         self.max_option_cycles = max_option_cycles
         self.illegal_action = illegal_action
+        self.mode = mode
         self.actions = ActionSet(config.num_offense - 1)
         self.team = ScriptedTeam(config, teammates, defense, self.device)
         self.sim = HFOSimulator(config, num_envs, self.device, seed)
@@ -145,6 +161,23 @@ class HFOEnv(EnvBase):
             teammate_types = torch.arange(num_envs) % len(self.team.types)
         self.set_teammate_types(teammate_types)
         self._make_specs()
+        # the running options and, per episode, what the option began with (async mode)
+        B, T = num_envs, self.actions.num_teammates
+        F = num_features(feature_set, T)
+        self._opt = OptionState.idle(num_envs, self.device)
+        self._decide = torch.ones(num_envs, dtype=torch.bool, device=self.device)
+        self._start = TensorDict(
+            {
+                "observation": torch.zeros(B, F, device=self.device),
+                "teammates": torch.zeros(B, 3 * T, device=self.device),
+                "action": torch.zeros(B, dtype=torch.long, device=self.device),
+                "reward": torch.zeros(B, 1, device=self.device),
+                "cycles": torch.zeros(B, 1, dtype=torch.int64, device=self.device),
+            },
+            batch_size=[B],
+            device=self.device,
+        )
+        self._last = self._start.select("observation", "teammates").clone()
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
@@ -164,6 +197,16 @@ class HFOEnv(EnvBase):
             cycles=Unbounded(shape=(B, 1), dtype=torch.int64, device=dev),
             episode_cycle=Unbounded(shape=(B, 1), dtype=torch.int64, device=dev),
             illegal_action=Binary(n=1, shape=(B, 1), dtype=torch.bool, device=dev),
+            decision=Binary(n=1, shape=(B, 1), dtype=torch.bool, device=dev),
+            option=Composite(
+                observation=Bounded(-1.0, 1.0, shape=(B, F), device=dev),
+                teammates=Unbounded(shape=(B, 3 * T), device=dev),
+                action=Categorical(A, shape=(B,), device=dev),
+                reward=Unbounded(shape=(B, 1), device=dev),
+                cycles=Unbounded(shape=(B, 1), dtype=torch.int64, device=dev),
+                shape=(B,),
+                device=dev,
+            ),
             shape=(B,),
             device=dev,
         )
@@ -216,21 +259,55 @@ class HFOEnv(EnvBase):
         if mask is not None:
             mask = mask.reshape(self.num_envs).to(self.device)
         self.sim.reset(mask)
-        reset_all = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
-        self.memory = self.memory.reset(reset_all if mask is None else mask)
+        reset = (
+            torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+            if mask is None
+            else mask
+        )
+        self.memory = self.memory.reset(reset)
+        self._decide = self._decide | reset
+        self._opt = _select_option(reset, OptionState.idle(self.num_envs, self.device), self._opt)
         zeros = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
-        out = self._observe(self.sim.state, cycles=zeros)
+        out = self._observe(self.sim.state, cycles=zeros, decision=self._decide, refresh=mask)
         out.update(self._done_flags(self.sim.state))
+        out.set("option", self._start.clone())
         return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").reshape(self.num_envs).to(self.device).long()
         state = self.sim.state
+        deciding = ~state.done if self.mode == "sync" else self._decide & ~state.done
+        action, illegal = self._check_actions(state, action, deciding)
+        start = self._start
+        for key in ("observation", "teammates"):
+            start.set(key, torch.where(deciding[:, None], self._last.get(key), start.get(key)))
+        start.set("action", torch.where(deciding, action, start.get("action")))
+        start.set("reward", torch.where(deciding[:, None], 0.0, start.get("reward")))
+        start.set("cycles", torch.where(deciding[:, None], 0, start.get("cycles")))
+        began = begin_options(state, action, self.actions, self.server, which=deciding)
+        self._opt = _select_option(deciding, began, self._opt)
+
+        reward, cycles, ended = self._play(stop_at_first=self.mode == "async")
+        start.set("reward", start.get("reward") + reward[:, None])
+        start.set("cycles", start.get("cycles") + cycles[:, None])
+        self._decide = ended
+        state = self.sim.state
+        refresh = ended if self.mode == "async" else None
+        out = self._observe(state, cycles=cycles[:, None], decision=ended, refresh=refresh)
+        out.set("illegal_action", illegal[:, None])
+        out.set("reward", reward[:, None])
+        out.set("option", start.clone())
+        out.update(self._done_flags(state))
+        return out
+
+    def _check_actions(
+        self, state: WorldState, action: torch.Tensor, deciding: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Raise on (or replace) illegal actions of the deciding episodes."""
         legal = self.legal_mask()
         ok = legal.gather(1, action.clamp(0, self.actions.num_actions - 1)[:, None])[:, 0]
         ok &= (action >= 0) & (action < self.actions.num_actions)
-        ok |= state.done  # an ended episode waiting for its reset may get anything
-        illegal = ~ok
+        illegal = ~ok & deciding  # the other episodes' actions are not used
         if bool(illegal.any()):
             if self.illegal_action == "raise":
                 bad = illegal.nonzero().squeeze(1)[:8].tolist()
@@ -241,34 +318,33 @@ class HFOEnv(EnvBase):
                 )
             fallback = torch.where(self._agent_has_ball(state), 1, self.actions.num_on_ball)
             action = torch.where(illegal, fallback, action)
-
-        reward, cycles = self._run_option(action)
-        state = self.sim.state
-        out = self._observe(state, cycles=cycles[:, None])
-        out.set("illegal_action", illegal[:, None])
-        out.set("reward", reward[:, None])
-        out.update(self._done_flags(state))
-        return out
+        return action, illegal
 
     # ------------------------------------------------------------------ internals
-    def _run_option(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Play every episode's option to its end; ``(reward [B], cycles [B])``."""
-        state, memory = self.sim.state, self.memory
-        opt = begin_options(state, action, self.actions, self.server)
-        opt = opt.__class__(**{**opt.__dict__, "running": ~state.done})
+    def _play(self, stop_at_first: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Run cycles until every option has ended (sync), or until at least one has (async).
+
+        Episodes whose option has ended wait frozen. Returns ``(reward [B], cycles [B],
+        ended [B] bool)`` for this call: the reward earned, the cycles played and which options
+        ended.
+        """
+        state, memory, opt = self.sim.state, self.memory, self._opt
+        opt = _select_option(state.done, OptionState.idle(self.num_envs, self.device), opt)
         was_done = state.done
         cycles = torch.zeros(self.num_envs, dtype=torch.int64, device=self.device)
+        ended = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         while bool(opt.running.any()):
             commands, new_memory, icpt = self.team.act(state, memory, self.teammate_types)
             agent, released = agent_commands(state, opt, self.actions, icpt, self.server)
             commands = _override_agent(commands, agent)
             new_state = self.sim.advance(state, commands)
             new_memory = _tell_receiver(new_memory, opt, released)
-            frozen = ~opt.running
+            frozen = ~opt.running & ~state.done  # (the simulator itself freezes ended episodes)
             if bool(frozen.any()):
                 new_state = new_state.where(frozen, state)
                 new_memory = _where_memory(frozen, memory, new_memory)
             cycles += opt.running.long()
+            was_running = opt.running
             opt = update_options(
                 new_state,
                 opt,
@@ -278,31 +354,59 @@ class HFOEnv(EnvBase):
                 self.off_ball_cycles,
                 self.max_option_cycles,
             )
+            ended |= was_running & ~opt.running
             state, memory = new_state, new_memory
-        self.sim.state, self.memory = state, memory
-        ended = state.done & ~was_done
+            if stop_at_first and bool(ended.any()):
+                break
+        self.sim.state, self.memory, self._opt = state, memory, opt
+        finished = state.done & ~was_done
         goal = state.status == Status.GOAL
         reward = CYCLE_REWARD * cycles.float()
-        reward = reward + torch.where(ended & goal, GOAL_REWARD, 0.0)
-        reward = reward + torch.where(ended & ~goal, LOSS_REWARD, 0.0)
-        return reward, cycles
+        reward = reward + torch.where(finished & goal, GOAL_REWARD, 0.0)
+        reward = reward + torch.where(finished & ~goal, LOSS_REWARD, 0.0)
+        return reward, cycles, ended | state.done
 
     def _agent_has_ball(self, state: WorldState) -> torch.Tensor:
         return vec_norm(state.player_pos[:, 0] - state.ball_pos) <= self.server.kickable_area
 
-    def _observe(self, state: WorldState, cycles: torch.Tensor) -> TensorDict:
-        feats = compute_features(state, self.feature_set, self.server)
+    def _observe(
+        self,
+        state: WorldState,
+        cycles: torch.Tensor,
+        decision: torch.Tensor,
+        refresh: torch.Tensor | None = None,
+    ) -> TensorDict:
+        """The observation; the features are recomputed only for the episodes in ``refresh``
+        (``[B]`` bool; all when None) and kept from the last call elsewhere (async mode: an
+        episode that is not deciding has its action ignored, so its features can wait)."""
+        if refresh is None or not hasattr(self, "_features"):
+            feats = compute_features(state, self.feature_set, self.server)
+            self._features = (feats.normalized, feats.raw)
+        else:
+            idx = refresh.nonzero().squeeze(1)
+            if idx.numel() > 0:
+                sub = compute_features(state.index(idx), self.feature_set, self.server)
+                normalized, raw = self._features
+                self._features = (
+                    normalized.index_copy(0, idx, sub.normalized),
+                    raw.index_copy(0, idx, sub.raw),
+                )
+        normalized, raw = self._features
         has_ball = self._agent_has_ball(state)
         n_off = state.num_offense
         mates = torch.cat(
             (state.player_pos[:, 1:n_off], state.body[:, 1:n_off, None]), dim=-1
         )  # [B, T, 3]
         mask = self.actions.legal_mask(has_ball)
+        # episodes that are not deciding ignore their action: any is allowed for them
+        mask = mask | ~decision[:, None]
         self.action_spec.update_mask(mask)
+        self._last.set("observation", normalized)
+        self._last.set("teammates", mates.reshape(self.num_envs, -1))
         return TensorDict(
             {
-                "observation": feats.normalized,
-                "observation_raw": feats.raw,
+                "observation": normalized,
+                "observation_raw": raw,
                 "action_mask": mask,
                 "has_ball": has_ball[:, None],
                 "teammates": mates.reshape(self.num_envs, -1),
@@ -314,6 +418,7 @@ class HFOEnv(EnvBase):
                 "illegal_action": torch.zeros(
                     self.num_envs, 1, dtype=torch.bool, device=self.device
                 ),
+                "decision": decision[:, None].clone(),
             },
             batch_size=self.batch_size,
             device=self.device,
@@ -329,6 +434,15 @@ class HFOEnv(EnvBase):
             "terminated": (done & ~truncated)[:, None],
             "truncated": truncated[:, None],
         }
+
+
+def _select_option(mask: torch.Tensor, new: OptionState, old: OptionState) -> OptionState:
+    """``new`` for the episodes in ``mask`` ([B] bool), ``old`` elsewhere."""
+    fields = {}
+    for name, value in new.__dict__.items():
+        m = mask.view(-1, *([1] * (value.dim() - 1)))
+        fields[name] = torch.where(m, value, old.__dict__[name])
+    return OptionState(**fields)
 
 
 def _override_agent(commands: Commands, agent) -> Commands:

@@ -22,6 +22,36 @@ def test_check_env_specs(preset):
     assert env.action_spec.n == (11 if preset == "limited" else 13)
 
 
+@pytest.mark.parametrize("preset", ["limited", "full"])
+def test_check_env_specs_async(preset):
+    check_env_specs(make_env(preset, num_envs=8, seed=0, mode="async"))
+
+
+def test_async_options_add_up_to_the_episode_returns():
+    env = make_env("limited", num_envs=32, seed=10, mode="async")
+    policy = RandomLegalPolicy(3)
+    td = env.reset()
+    step_return = torch.zeros(32)
+    option_return = torch.zeros(32)
+    finished = []
+    for _ in range(400):
+        out = env.step(policy(td))["next"]
+        decision = out["decision"].reshape(-1)
+        step_return += out["reward"].reshape(-1)
+        option_return += torch.where(decision, out["option", "reward"].reshape(-1), 0.0)
+        # every option lasts at least one cycle and ends where a decision is asked for
+        assert (out["option", "cycles"].reshape(-1)[decision] >= 1).all()
+        done = out["done"].reshape(-1)
+        for b in done.nonzero().squeeze(1).tolist():
+            finished.append((step_return[b].item(), option_return[b].item()))
+        step_return[done], option_return[done] = 0.0, 0.0
+        td = env.reset(out.set("_reset", out["done"].clone())) if done.any() else out
+    assert len(finished) > 20
+    for by_step, by_option in finished:
+        assert by_step == pytest.approx(by_option)
+        assert by_step < -900 or by_step > 400  # every episode ends with the -1000 / +1000
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_check_env_specs_cuda():
     check_env_specs(make_env("limited", num_envs=8, device="cuda"))
