@@ -30,10 +30,115 @@ def _hfo_config(args: argparse.Namespace):
 
     doc = load_toml(args.config) if args.config else {"hfo": {"preset": args.preset}}
     doc = apply_overrides(doc, args.set or [])
-    unknown = sorted(set(doc) - {"hfo"})
-    if unknown:
-        raise ValueError(f"unknown config table(s) {unknown}; allowed: ['hfo']")
     return HFOConfig.from_dict(doc.get("hfo", {}), where=str(args.config or args.preset))
+
+
+def _experiment(args: argparse.Namespace):
+    from plastic_torch.experiment import load_experiment
+
+    return load_experiment(args.config, args.set)
+
+
+def _run_folder(exp) -> Path:
+    """Where an experiment's data and library live (the same for every stage, to resume)."""
+    return RUNS / f"{exp.name}__{exp.seed}"
+
+
+def _writer(exp, stage: str):
+    """A tensorboard run ``runs/<exp>__<seed>__<time>/`` with the config logged as text."""
+    import json
+
+    from torch.utils.tensorboard import SummaryWriter
+
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    writer = SummaryWriter(str(RUNS / f"{exp.name}__{exp.seed}__{stamp}_{stage}"))
+    writer.add_text("config", "```\n" + json.dumps(exp.to_dict(), indent=1, default=str) + "\n```")
+    return writer
+
+
+def _env_factory(exp, teammate: str, mode: str = "async"):
+    from envs.hfo.env import make_env
+    from envs.hfo.params import HFOConfig
+
+    config = HFOConfig.from_dict(exp.hfo, where="hfo")
+
+    def make(seed: int, num_envs: int):
+        return make_env(
+            exp.preset,
+            num_envs=num_envs,
+            seed=seed,
+            teammates=teammate,
+            feature_set=exp.env.feature_set,
+            config=config,
+            off_ball_cycles=exp.env.off_ball_cycles,
+            mode=mode,
+        )
+
+    return make
+
+
+def cmd_collect(args: argparse.Namespace) -> Path:
+    from envs.hfo.policies import RandomLegalPolicy
+    from plastic_torch.collect import collect_type
+
+    exp = _experiment(args)
+    root = _run_folder(exp) / "data"
+    types = args.types.split(",") if args.types else list(exp.env.teammates)
+    for i, teammate in enumerate(types):
+        started = time.perf_counter()
+        policy = RandomLegalPolicy(exp.seed + i)
+        collect_type(root, teammate, _env_factory(exp, teammate), policy, exp.collect)
+        print(f"{teammate}: done in {time.perf_counter() - started:.1f} s -> {root / teammate}")
+    return root
+
+
+def cmd_train(args: argparse.Namespace) -> Path:
+    import torch
+
+    from envs.hfo.actions import ActionSet
+    from envs.hfo.features import PRESET_FEATURE_SETS, num_features
+    from envs.hfo.params import HFOConfig
+    from plastic_torch.collect import load_transitions
+    from plastic_torch.library import LibraryEntry, LibraryMeta, PolicyLibrary
+    from plastic_torch.train import fit_policy, fit_teammate_model
+
+    exp = _experiment(args)
+    config = HFOConfig.from_dict(exp.hfo, where="hfo")
+    actions = ActionSet(config.num_offense - 1)
+    feature_set = exp.env.feature_set or PRESET_FEATURE_SETS.get(exp.preset, "paper")
+    folder = _run_folder(exp)
+    writer = _writer(exp, "train")
+    entries, datasets = [], []
+    for teammate in exp.env.teammates:
+        data = load_transitions(folder / "data" / teammate)
+        datasets.append(data)
+        started = time.perf_counter()
+        q, history = fit_policy(data, exp.q, exp.fqi, actions.num_actions, writer=writer)
+        model = fit_teammate_model(data, exp.model)
+        info = {
+            "transitions": data.shape[0],
+            "fqi_seconds": round(time.perf_counter() - started, 1),
+            "bellman_residual": history[-1]["bellman_residual"] if history else None,
+        }
+        entries.append(LibraryEntry(teammate, q, model, info))
+        print(f"{teammate}: {data.shape[0]} transitions, fitted in {info['fqi_seconds']} s")
+    combined_data = torch.cat(datasets)
+    q, history = fit_policy(combined_data, exp.q, exp.fqi, actions.num_actions, writer=writer)
+    combined = LibraryEntry("combined", q, None, {"transitions": combined_data.shape[0]})
+    meta = LibraryMeta(
+        feature_set=feature_set,
+        num_features=num_features(feature_set, actions.num_teammates),
+        num_actions=actions.num_actions,
+        num_teammates=actions.num_teammates,
+        preset=exp.preset,
+        extra={"hfo": exp.hfo, "experiment": exp.name},
+    )
+    library = PolicyLibrary(meta, entries, combined=combined)
+    out = folder / "library"
+    library.save(out)
+    writer.close()
+    print(f"library of {len(library)} entries (+ combined): {out}")
+    return out
 
 
 def _add_config_args(parser: argparse.ArgumentParser) -> None:
@@ -70,7 +175,9 @@ def cmd_render(args: argparse.Namespace) -> Path:
     name = args.config.stem if args.config else args.preset
     out = args.out or RUNS / "render" / f"{name}__{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
-    png = save_png(sample_start(config, 1, torch.Generator().manual_seed(args.seed)), out / "start.png")
+    png = save_png(
+        sample_start(config, 1, torch.Generator().manual_seed(args.seed)), out / "start.png"
+    )
     print(f"start state: {png}")
     types = list(STYLES) if args.teammate == "all" else [args.teammate]
     for teammate in types:
@@ -86,7 +193,10 @@ def cmd_render(args: argparse.Namespace) -> Path:
         from envs.hfo.state import Status
 
         status = Status(int(replay.final_status)).name
-        print(f"{teammate:13s} {len(replay):4d} frames, {status:20s} {html}" + (f" {gif}" if gif else ""))
+        print(
+            f"{teammate:13s} {len(replay):4d} frames, {status:20s} {html}"
+            + (f" {gif}" if gif else "")
+        )
     return out
 
 
@@ -191,6 +301,17 @@ def build_parser() -> argparse.ArgumentParser:
     sanity.add_argument("--device", default="cpu")
     sanity.add_argument("--out", type=Path, default=None)
     sanity.set_defaults(func=cmd_sanity)
+
+    collect = sub.add_parser("collect", help="exploration data, N episodes per teammate type")
+    _add_config_args(collect)
+    collect.add_argument(
+        "--types", default=None, help="comma-separated teammate types (default: all)"
+    )
+    collect.set_defaults(func=cmd_collect)
+
+    train = sub.add_parser("train", help="FQI policies + teammate models -> a policy library")
+    _add_config_args(train)
+    train.set_defaults(func=cmd_train)
 
     demo = sub.add_parser("demo", help="what `make demo` runs")
     demo.add_argument("--seed", type=int, default=0)

@@ -1,0 +1,206 @@
+"""Collecting exploration data: exactly N episodes per teammate type, on disk, resumable.
+
+Works with any torchrl environment that follows the SMDP convention of ``envs.hfo.HFOEnv``: each
+frame has ``next/decision`` (an option ended there), and ``next/option`` holds that option's start
+``observation`` and ``teammates``, its ``action``, summed ``reward`` and ``cycles``; ``next``
+carries the observation, ``action_mask``, ``teammates``, ``done`` and ``status`` after it. Frames
+come from a torchrl :class:`~torchrl.collectors.Collector` (auto-resetting ended episodes).
+
+Data of one teammate type lives in ``<root>/<type>/``: shards ``shard_00000/ ...``, each a
+memory-mapped TensorDict of the transitions of ``shard_episodes`` whole episodes, and a
+``progress.json`` listing the finished shards. A shard is written under a temporary name and
+renamed when complete, and shard ``k`` is always played from seed ``seed + k`` in fresh
+environments, so a run killed at any point and started again with the same command continues
+with the next missing shard and ends with exactly the requested episodes, none twice.
+
+Within a shard, the first ``shard_episodes`` episodes to *start* are kept (start order does not
+depend on how an episode goes, so the kept episodes are an unbiased sample); episodes started
+after the quota are played out and dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
+
+__all__ = ["CollectConfig", "collect_type", "load_transitions", "transitions_from_frames"]
+
+Policy = Callable[[TensorDictBase], TensorDictBase]
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """How much to collect and how."""
+
+    episodes: int = 100_000  # episodes per teammate type (the paper: 100,000)
+    num_envs: int = 1024  # episodes played in parallel
+    shard_episodes: int = 10_000  # episodes per shard: what a restart can lose at most
+    frames_per_batch: int = 32  # env steps per collector batch (times num_envs frames)
+    seed: int = 0  # shard k plays from seed + k
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "num_envs", "shard_episodes", "frames_per_batch"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"CollectConfig.{name} = {getattr(self, name)}: must be positive")
+
+
+def transitions_from_frames(frames: TensorDictBase, episode_id: torch.Tensor) -> TensorDict:
+    """The SMDP transitions of ``frames`` (``[N]`` flat) whose ``episode_id`` (``[N]``) is kept
+    (>= 0) and where an option ended."""
+    nxt = frames.get("next")
+    keep = nxt.get("decision").reshape(-1) & (episode_id >= 0)
+    idx = keep.nonzero().squeeze(1)
+    option = nxt.get("option")[idx]
+    sub = nxt[idx]
+    return TensorDict(
+        {
+            "observation": option.get("observation"),
+            "action": option.get("action").reshape(-1),
+            "reward": option.get("reward").reshape(-1),
+            "tau": option.get("cycles").reshape(-1),
+            "next_observation": sub.get("observation"),
+            "done": sub.get("done").reshape(-1),
+            "legal_next": sub.get("action_mask"),
+            "teammates": option.get("teammates"),
+            "next_teammates": sub.get("teammates"),
+            "status": sub.get("status").reshape(-1),
+            "teammate_type": sub.get("teammate_type").reshape(-1),
+            "episode": episode_id[idx],
+        },
+        batch_size=[idx.numel()],
+    )
+
+
+def _play_shard(
+    make_env: Callable[[int, int], EnvBase],
+    policy: Policy,
+    episodes: int,
+    config: CollectConfig,
+    seed: int,
+    first_episode: int,
+) -> TensorDict:
+    """Play until ``episodes`` episodes (the first to start) have ended; their transitions."""
+    env = make_env(seed, config.num_envs)
+    B = config.num_envs
+    collector = Collector(
+        env, policy, frames_per_batch=B * config.frames_per_batch, total_frames=-1
+    )
+    slot_episode = torch.full((B,), -1, dtype=torch.long)  # the kept episode each slot plays
+    started = 0
+    fresh = torch.ones(B, dtype=torch.bool)  # the slot starts an episode at its next frame
+    ended = 0
+    chunks = []
+    try:
+        for batch in collector:
+            batch = batch.reshape(B, -1).cpu()  # [B, T]
+            T = batch.shape[1]
+            ids = torch.empty(B, T, dtype=torch.long)
+            done = batch.get(("next", "done")).reshape(B, T)
+            for t in range(T):
+                starting = fresh.nonzero().squeeze(1)
+                take = starting[: max(0, episodes - started)]
+                slot_episode[starting] = -1
+                slot_episode[take] = first_episode + started + torch.arange(take.numel())
+                started += take.numel()
+                ids[:, t] = slot_episode
+                ended += int((done[:, t] & (slot_episode >= 0)).sum())
+                fresh = done[:, t].clone()
+                slot_episode = torch.where(fresh, -1, slot_episode)
+            chunks.append(transitions_from_frames(batch.reshape(-1), ids.reshape(-1)))
+            if ended >= episodes:
+                break
+    finally:
+        collector.shutdown()
+    return torch.cat(chunks)
+
+
+def collect_type(
+    root: str | Path,
+    type_name: str,
+    make_env: Callable[[int, int], EnvBase],
+    policy: Policy,
+    config: CollectConfig,
+    log: Callable[[str], None] = print,
+) -> Path:
+    """Collect ``config.episodes`` episodes with one teammate type into ``root/type_name``.
+
+    Args:
+        make_env: ``(seed, num_envs) -> env`` whose episodes all play with this type.
+        policy: the exploration policy (``tensordict -> tensordict`` with ``action``).
+
+    Returns:
+        The type's folder. Running again with the same arguments continues an interrupted run.
+    """
+    folder = Path(root) / type_name
+    folder.mkdir(parents=True, exist_ok=True)
+    progress = _read_progress(folder, config)
+    n_shards = -(-config.episodes // config.shard_episodes)
+    for k in range(n_shards):
+        name = f"shard_{k:05d}"
+        if name in progress["shards"]:
+            continue
+        episodes = min(config.shard_episodes, config.episodes - k * config.shard_episodes)
+        started = time.perf_counter()
+        data = _play_shard(
+            make_env, policy, episodes, config, config.seed + k, k * config.shard_episodes
+        )
+        tmp = folder / f".{name}.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        data.memmap_(prefix=str(tmp))
+        os.replace(tmp, folder / name)
+        progress["shards"][name] = {
+            "episodes": episodes,
+            "transitions": data.shape[0],
+            "seconds": round(time.perf_counter() - started, 2),
+        }
+        _write_json(folder / "progress.json", progress)
+        log(f"{type_name}: {name} {episodes} episodes, {data.shape[0]} transitions")
+    return folder
+
+
+def _read_progress(folder: Path, config: CollectConfig) -> dict:
+    path = folder / "progress.json"
+    wanted = asdict(config)
+    if not path.exists():
+        progress = {"config": wanted, "shards": {}}
+        _write_json(path, progress)
+        return progress
+    progress = json.loads(path.read_text())
+    fixed = ("episodes", "shard_episodes", "seed")
+    changed = [k for k in fixed if progress["config"].get(k) != wanted[k]]
+    if changed:
+        raise ValueError(
+            f"{folder} holds data collected with other settings ({', '.join(changed)}: "
+            f"{[progress['config'].get(k) for k in changed]}, now {[wanted[k] for k in changed]}); "
+            "use another folder or the same settings"
+        )
+    return progress
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+def load_transitions(folder: str | Path) -> TensorDict:
+    """All finished shards of one type's folder, concatenated (in memory)."""
+    folder = Path(folder)
+    path = folder / "progress.json"
+    if not path.exists():
+        raise FileNotFoundError(f"no collected data in {folder} (no progress.json)")
+    shards = json.loads(path.read_text())["shards"]
+    if not shards:
+        raise ValueError(f"{folder} has no finished shard yet")
+    parts = [TensorDict.load_memmap(str(folder / name)) for name in sorted(shards)]
+    return torch.cat([p.to_tensordict() for p in parts])

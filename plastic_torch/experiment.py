@@ -1,0 +1,123 @@
+"""An experiment's configuration: one TOML file with a table per stage.
+
+```toml
+[hfo]        # the task (read by envs.hfo.HFOConfig: preset, time_limit, ...)
+[env]        # the ad hoc agent's environment: teammates, feature_set, off_ball_cycles, num_envs
+[collect]    # plastic_torch.collect.CollectConfig
+[q]          # plastic_torch.q_function.QConfig (with a [q.tile_coding] table)
+[fqi]        # plastic_torch.fqi.FQIConfig
+[model]      # plastic_torch.teammate_model.TeammateModelConfig
+```
+
+Every table is optional (defaults apply); an unknown table or key is an error naming it and the
+allowed ones. ``apply_overrides`` (``--set fqi.iterations=10``) edits the document before loading.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from plastic_torch.collect import CollectConfig
+from plastic_torch.config_overrides import apply_overrides
+from plastic_torch.fqi import FQIConfig
+from plastic_torch.q_function import QConfig
+from plastic_torch.teammate_model import TeammateModelConfig
+
+__all__ = ["EnvSettings", "ExperimentConfig", "load_experiment"]
+
+SEVEN_STYLES = (
+    "sharpshooter",
+    "possession",
+    "wing_play",
+    "long_ball",
+    "soloist",
+    "formation",
+    "counter",
+)
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """The ad hoc agent's environment."""
+
+    teammates: tuple[str, ...] = SEVEN_STYLES  # the teammate types (the library's entries)
+    feature_set: str | None = None  # None: the preset's ("paper" limited, "hfo" full)
+    off_ball_cycles: int = 5  # cycles an off-ball move lasts
+    num_envs: int = 1024  # episodes in parallel while collecting / evaluating
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    name: str = "limited"
+    seed: int = 0
+    hfo: dict[str, Any] = field(default_factory=lambda: {"preset": "limited"})
+    env: EnvSettings = field(default_factory=EnvSettings)
+    collect: CollectConfig = field(default_factory=CollectConfig)
+    q: QConfig = field(default_factory=QConfig)
+    fqi: FQIConfig = field(default_factory=FQIConfig)
+    model: TeammateModelConfig = field(default_factory=TeammateModelConfig)
+
+    @property
+    def preset(self) -> str:
+        return str(self.hfo.get("preset", "limited"))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+_TABLES = {"hfo", "env", "collect", "q", "fqi", "model"}
+_TOP = {"name", "seed"}
+
+
+def _strict(cls: type, data: dict[str, Any], table: str):
+    allowed = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ValueError(f"[{table}] unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    try:
+        return cls(**data)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"[{table}] {err}") from err
+
+
+def load_experiment(
+    path: str | Path | None = None, overrides: list[str] | None = None
+) -> ExperimentConfig:
+    """Read a TOML experiment file (defaults when None) and apply ``--set`` overrides."""
+    doc: dict[str, Any] = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"config file {path} does not exist")
+        try:
+            doc = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as err:
+            raise ValueError(f"config file {path} is not valid TOML: {err}") from err
+    doc = apply_overrides(doc, overrides or [])
+    unknown = sorted(set(doc) - _TABLES - _TOP)
+    if unknown:
+        raise ValueError(f"unknown table(s) or key(s) {unknown}; allowed: {sorted(_TABLES | _TOP)}")
+    env = dict(doc.get("env", {}))
+    if "teammates" in env:
+        env["teammates"] = tuple(env["teammates"])
+    q = dict(doc.get("q", {}))
+    try:
+        q_config = QConfig.from_dict(q) if q else QConfig()
+    except (TypeError, ValueError, KeyError) as err:
+        raise ValueError(f"[q] {err}") from err
+    fqi = doc.get("fqi", {})
+    return ExperimentConfig(
+        name=str(doc.get("name", Path(path).stem if path else "limited")),
+        seed=int(doc.get("seed", 0)),
+        hfo=dict(doc.get("hfo", {"preset": "limited"})),
+        env=_strict(EnvSettings, env, "env"),
+        collect=_strict(CollectConfig, dict(doc.get("collect", {})), "collect"),
+        q=q_config,
+        fqi=_strict(FQIConfig, dict(fqi), "fqi") if fqi else FQIConfig(),
+        model=_strict(TeammateModelConfig, dict(doc.get("model", {})), "model"),
+    )

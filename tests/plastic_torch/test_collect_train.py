@@ -1,0 +1,123 @@
+"""Collection (exact episode counts, resume after a kill), training and the library, end to end."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from envs.hfo.env import make_env
+from envs.hfo.policies import RandomLegalPolicy
+from plastic_torch.collect import CollectConfig, collect_type, load_transitions
+from plastic_torch.library import LibraryError, PolicyLibrary
+
+REPO = Path(__file__).parents[2]
+
+
+def factory(seed: int, num_envs: int):
+    return make_env("limited", num_envs=num_envs, seed=seed, teammates="formation", mode="async")
+
+
+def test_collect_gives_exactly_the_requested_episodes(tmp_path):
+    config = CollectConfig(episodes=250, num_envs=64, shard_episodes=100, frames_per_batch=16)
+    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, log=lambda _: None)
+    data = load_transitions(tmp_path / "formation")
+    episodes = data["episode"].unique()
+    assert torch.equal(episodes, torch.arange(250))
+    assert int(data["done"].sum()) == 250  # each episode ends exactly once
+    last = torch.zeros(250, dtype=torch.long)
+    last.scatter_reduce_(0, data["episode"], torch.arange(len(data)), reduce="amax")
+    assert data["done"][last].all()  # ... with its last transition
+    assert (data["tau"] >= 1).all() and torch.isfinite(data["observation"]).all()
+    # a second run finds everything done and adds nothing
+    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, log=lambda _: None)
+    assert len(load_transitions(tmp_path / "formation")) == len(data)
+
+
+def test_collect_refuses_a_folder_with_other_settings(tmp_path):
+    config = CollectConfig(episodes=20, num_envs=16, shard_episodes=20, frames_per_batch=8)
+    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, log=lambda _: None)
+    other = CollectConfig(episodes=40, num_envs=16, shard_episodes=20, frames_per_batch=8)
+    with pytest.raises(ValueError, match="other settings"):
+        collect_type(
+            tmp_path, "formation", factory, RandomLegalPolicy(0), other, log=lambda _: None
+        )
+
+
+SMOKE = """
+name = "t"
+[hfo]
+preset = "limited"
+[env]
+teammates = ["formation", "soloist"]
+[collect]
+episodes = 200
+num_envs = 32
+shard_episodes = 50
+frames_per_batch = 8
+[q.tile_coding]
+table_size = 16384
+num_tilings = 4
+[fqi]
+iterations = 3
+progress = false
+[model]
+capacity = 5000
+"""
+
+
+def _plastic(args, cwd):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.Popen(
+        [sys.executable, "-m", "plastic_torch.cli", *args],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_collect_killed_and_resumed_loses_and_duplicates_nothing(tmp_path):
+    (tmp_path / "exp.toml").write_text(SMOKE)
+    progress = tmp_path / "runs" / "t__0" / "data" / "formation" / "progress.json"
+    proc = _plastic(["collect", "--config", "exp.toml", "--types", "formation"], tmp_path)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # kill it once the first shard has landed
+        if progress.exists() and json.loads(progress.read_text())["shards"]:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    shards = json.loads(progress.read_text())["shards"]
+    assert 1 <= len(shards) < 4, "the run should have been killed mid-way"
+    resumed = _plastic(["collect", "--config", "exp.toml", "--types", "formation"], tmp_path)
+    assert resumed.wait(timeout=300) == 0, resumed.stderr.read()
+    data = load_transitions(progress.parent)
+    assert torch.equal(data["episode"].unique(), torch.arange(200))
+    assert int(data["done"].sum()) == 200
+
+
+def test_collect_train_and_load_the_library(tmp_path):
+    (tmp_path / "exp.toml").write_text(SMOKE)
+    for stage in ("collect", "train"):
+        proc = _plastic([stage, "--config", "exp.toml"], tmp_path)
+        assert proc.wait(timeout=600) == 0, proc.stderr.read()
+    library = PolicyLibrary.load(tmp_path / "runs" / "t__0" / "library")
+    assert library.names == ["formation", "soloist"] and library.combined is not None
+    library.check_compatible("paper", 8, 11, 1)  # limited HFO
+    with pytest.raises(LibraryError, match="num_teammates"):
+        library.check_compatible("hfo", 20, 13, 3)  # a full-HFO env is refused
+    env = make_env("limited", num_envs=16, seed=1)
+    td = env.reset()
+    q = library.q_values(td["observation"])
+    assert q.shape == (2, 16, 11) and torch.isfinite(q).all()
+    # tensorboard run with the config as text
+    assert list((tmp_path / "runs").glob("t__0__*_train/events.out.tfevents*"))
