@@ -239,27 +239,144 @@ def cmd_sanity(args: argparse.Namespace) -> None:
     print(text + f"wrote {out}")
 
 
-def cmd_demo(args: argparse.Namespace) -> None:
+def _down_one(exp, trials: int, episodes: int, seed: int):
+    """The team without the ad hoc agent, all scripted: [trials, episodes] scored."""
+    import torch
+
+    from envs.hfo.behaviors import ScriptedMatch, ScriptedTeam
+    from envs.hfo.params import HFOConfig
+    from envs.hfo.state import Status
+    from plastic_torch.evaluate import EvalResult
+
+    config = HFOConfig.from_dict(exp.hfo, where="hfo")
+    config = HFOConfig.from_dict({**exp.hfo, "num_offense": config.num_offense - 1}, where="hfo")
+    team = ScriptedTeam(config, list(exp.env.teammates))
+    types = torch.randint(
+        0, len(exp.env.teammates), (trials,), generator=torch.Generator().manual_seed(seed)
+    )
+    batch = types.repeat_interleave(episodes)
+    match = ScriptedMatch(config, team, batch, len(batch), seed=seed, autoreset=False)
+    while not bool(match.state.done.all()):
+        match.step()
+    scored = (match.state.status == Status.GOAL).reshape(trials, episodes)
+    return EvalResult("down_one", scored, types)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> Path:
+    import torch
+
+    from plastic_torch.evaluate import run_trials
+    from plastic_torch.library import PolicyLibrary
+    from plastic_torch.report import write_report
+    from plastic_torch.selectors import make_selector
+
+    exp = _experiment(args)
+    folder = _run_folder(exp)
+    library = PolicyLibrary.load(folder / "library")
+    from envs.hfo.actions import ActionSet
+    from envs.hfo.features import PRESET_FEATURE_SETS, num_features
+    from envs.hfo.params import HFOConfig
+
+    config = HFOConfig.from_dict(exp.hfo, where="hfo")
+    actions = ActionSet(config.num_offense - 1)
+    feature_set = exp.env.feature_set or PRESET_FEATURE_SETS.get(exp.preset, "paper")
+    library.check_compatible(
+        feature_set,
+        num_features(feature_set, actions.num_teammates),
+        actions.num_actions,
+        actions.num_teammates,
+    )
+    make_env = _trial_env_factory(exp, library.names)
+    types = torch.randint(
+        0, len(library), (args.trials,), generator=torch.Generator().manual_seed(exp.seed)
+    )
+    results = []
+    for method in args.methods.split(","):
+        started = time.perf_counter()
+        if method == "down_one":
+            result = _down_one(exp, args.trials, args.episodes, exp.seed)
+        else:
+            selector = make_selector(method, len(library), args.episodes, seed=exp.seed)
+            result = run_trials(
+                make_env, library, selector, types, args.episodes, seed=exp.seed + 1
+            )
+        results.append(result)
+        print(
+            f"{method:9s} mean fraction scored {result.fraction.mean():.3f} "
+            f"({time.perf_counter() - started:.0f} s)"
+        )
+    meta = {
+        "trials": args.trials,
+        "episodes": args.episodes,
+        "seed": exp.seed,
+        "library": str(folder / "library"),
+        "experiment": exp.name,
+    }
+    out = write_report(results, folder / "results", exp.preset, meta)
+    print(
+        f"table:   {out / 'table.md'}\nfigure:  {out / 'fraction_scored.png'}\n"
+        f"results: {out / 'results.json'}, {out / 'results.csv'}"
+    )
+    return out
+
+
+def _trial_env_factory(exp, teammates):
+    from envs.hfo.env import make_env
+    from envs.hfo.params import HFOConfig
+
+    config = HFOConfig.from_dict(exp.hfo, where="hfo")
+
+    def make(seed, num_envs, types):
+        return make_env(
+            exp.preset,
+            num_envs=num_envs,
+            seed=seed,
+            teammates=list(teammates),
+            teammate_types=types,
+            feature_set=exp.env.feature_set,
+            config=config,
+            off_ball_cycles=exp.env.off_ball_cycles,
+            mode="async",
+        )
+
+    return make
+
+
+def cmd_reproduce(args: argparse.Namespace) -> Path:
+    """collect -> train -> evaluate -> report, each stage resuming where it stopped."""
     started = time.perf_counter()
-    print("== plastic demo: the limited HFO simulator (random low-level commands) ==")
-    args.config, args.preset, args.set, args.max_cycles = None, "limited", [], None
+    cmd_collect(args)
+    if not (_run_folder(_experiment(args)) / "library" / "manifest.json").exists():
+        cmd_train(args)
+    out = cmd_evaluate(args)
+    print(f"reproduce finished in {time.perf_counter() - started:.0f} s")
+    return out
+
+
+def cmd_demo(args: argparse.Namespace) -> None:
+    """The smoke budget of the limited preset end to end, then a replay per teammate type."""
+    started = time.perf_counter()
+    print("== plastic demo: collect -> train -> evaluate on configs/smoke.toml (a tiny budget) ==")
+    args.config, args.set, args.types = Path("configs/smoke.toml"), [], None
+    args.trials, args.episodes = 100, 5
+    args.methods = "plastic,correct,random,combined,bandit,down_one"
+    out = cmd_reproduce(args)
+    args.preset, args.max_cycles, args.config = "limited", None, None
     args.out, args.teammate, args.gif = RUNS / "demo", "all", False
     cmd_render(args)
-    from envs.hfo.bench import run_suite
+    print(f"\ndone in {time.perf_counter() - started:.0f} s")
+    print(f"table:  {out / 'table.md'}\nfigure: {out / 'fraction_scored.png'}")
+    print(f"replays: {RUNS / 'demo'}/<type>.html")
 
-    records = run_suite(
-        ["sim/limited/random_commands", "sim/full/random_commands"], (1024,), "cpu", 2.0
+
+def _add_eval_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--trials", type=int, default=1000)
+    parser.add_argument("--episodes", type=int, default=25, help="episodes per trial")
+    parser.add_argument(
+        "--methods",
+        default="plastic,correct,random,combined,bandit,down_one",
+        help="comma-separated selectors (registered names) and down_one",
     )
-    table = ["| benchmark | B | cycles/s | episodes/s | peak RSS MB |", "|---|---|---|---|---|"]
-    for r in records:
-        table.append(
-            f"| {r['name']} | {r['num_envs']} | {r['cycles_per_s']:,.0f} | "
-            f"{r['episodes_per_s']:,.0f} | {r['peak_rss_mb']:.0f} |"
-        )
-    (args.out / "bench.md").write_text("\n".join(table) + "\n")
-    print("\n".join(table))
-    print(f"benchmark table: {args.out / 'bench.md'}")
-    print(f"done in {time.perf_counter() - started:.0f} s; outputs under {args.out}/")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -312,6 +429,17 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train", help="FQI policies + teammate models -> a policy library")
     _add_config_args(train)
     train.set_defaults(func=cmd_train)
+
+    evaluate = sub.add_parser("evaluate", help="the paper's protocol: trials x episodes per method")
+    _add_config_args(evaluate)
+    _add_eval_args(evaluate)
+    evaluate.set_defaults(func=cmd_evaluate)
+
+    reproduce = sub.add_parser("reproduce", help="collect -> train -> evaluate -> report")
+    _add_config_args(reproduce)
+    _add_eval_args(reproduce)
+    reproduce.add_argument("--types", default=None, help=argparse.SUPPRESS)
+    reproduce.set_defaults(func=cmd_reproduce)
 
     demo = sub.add_parser("demo", help="what `make demo` runs")
     demo.add_argument("--seed", type=int, default=0)

@@ -121,3 +121,16 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert q.shape == (2, 16, 11) and torch.isfinite(q).all()
     # tensorboard run with the config as text
     assert list((tmp_path / "runs").glob("t__0__*_train/events.out.tfevents*"))
+    # the paper's protocol on it: every method, the report files
+    proc = _plastic(
+        ["evaluate", "--config", "exp.toml", "--trials", "12", "--episodes", "3"], tmp_path
+    )
+    assert proc.wait(timeout=600) == 0, proc.stderr.read()
+    results = tmp_path / "runs" / "t__0" / "results"
+    summary = json.loads((results / "results.json").read_text())
+    methods = {"plastic", "correct", "random", "combined", "bandit", "down_one"}
+    assert set(summary["fraction"]) == methods
+    assert all(len(v) == 3 and all(0 <= x <= 1 for x in v) for v in summary["fraction"].values())
+    assert set(summary["p_values_plastic_vs"]) == methods - {"plastic"}
+    for name in ("table.md", "results.csv", "fraction_scored.png", "beliefs.png"):
+        assert (results / name).stat().st_size > 0

@@ -1,0 +1,116 @@
+"""The paper's protocol (§6): trials of consecutive episodes with an unknown teammate type.
+
+Each of N trials draws a teammate type uniformly from the library's types, and plays ``episodes``
+episodes with it; all N trials of a selector run in parallel as one batch of environments (one
+trial per environment slot, which keeps its type across resets). The agent acts greedily with the
+Q function of the entry its selector chooses; after each decision the selector is told the
+likelihoods of the teammates' observed moves under each entry's model (when it wants them), and
+after each episode whether it scored. The measure: the fraction of trials that scored at each
+episode index.
+
+The environment must follow ``envs.hfo.HFOEnv``'s async conventions (``decision``, ``option``,
+``teammates``, ``status``, ``action_mask``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torchrl.envs import EnvBase
+
+from plastic_torch.library import PolicyLibrary
+from plastic_torch.q_function import masked_max
+from plastic_torch.selectors import COMBINED, Selector
+from plastic_torch.train import model_inputs
+
+__all__ = ["EvalResult", "run_trials", "two_proportion_test"]
+
+GOAL = 1  # HFO's status code of a goal
+
+
+@dataclass
+class EvalResult:
+    """Scored-or-not of every trial's episodes for one selector."""
+
+    method: str
+    scored: torch.Tensor  # [N, episodes] bool
+    true_types: torch.Tensor  # [N]
+    beliefs: torch.Tensor | None = None  # [N, episodes, E] beliefs at each episode's end
+
+    @property
+    def fraction(self) -> torch.Tensor:  # [episodes]
+        return self.scored.float().mean(dim=0)
+
+    @property
+    def stderr(self) -> torch.Tensor:  # [episodes]
+        p = self.fraction
+        return (p * (1 - p) / self.scored.shape[0]).sqrt()
+
+
+def two_proportion_test(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
+    """The two-population binomial (pooled two-proportion z) test of H0: p1 == p2.
+
+    Returns ``(z, two-sided p-value)``; ``(0, 1)`` when the pooled rate is 0 or 1.
+    """
+    p1, p2 = k1 / n1, k2 / n2
+    pooled = (k1 + k2) / (n1 + n2)
+    var = pooled * (1 - pooled) * (1 / n1 + 1 / n2)
+    if var <= 0:
+        return 0.0, 1.0
+    z = (p1 - p2) / math.sqrt(var)
+    return z, math.erfc(abs(z) / math.sqrt(2))
+
+
+def run_trials(
+    make_env: Callable[[int, int, torch.Tensor], EnvBase],
+    library: PolicyLibrary,
+    selector: Selector,
+    true_types: torch.Tensor,
+    episodes: int,
+    seed: int = 0,
+    progress: Callable[[int], None] | None = None,
+) -> EvalResult:
+    """Play ``episodes`` episodes of each of the trials (types ``true_types`` [N], indices into
+    the environment's teammate list, the same order as the library's entries)."""
+    n = true_types.shape[0]
+    env = make_env(seed, n, true_types)
+    selector.start_trials(true_types.clone())
+    scored = torch.zeros(n, episodes, dtype=torch.bool)
+    played = torch.zeros(n, dtype=torch.long)
+    beliefs = [] if hasattr(selector, "belief") or selector.needs_likelihoods else None
+    belief_log = torch.zeros(n, episodes, len(library)) if beliefs is not None else None
+    td = env.reset()
+    while bool((played < episodes).any()):
+        choice = selector.choose()  # [N]
+        obs = td.get("observation")
+        q_all = library.q_values(obs)  # [E, N, A]
+        rows = torch.arange(n)
+        q = q_all[choice.clamp_min(0), rows]  # [N, A]
+        if library.combined is not None and bool((choice == COMBINED).any()):
+            q = torch.where((choice == COMBINED)[:, None], library.combined.q.q_values(obs), q)
+        _, action = masked_max(q, td.get("action_mask"))
+        out = env.step(td.set("action", action))["next"]
+        decision = out.get("decision").reshape(-1) & (played < episodes)
+        if selector.needs_likelihoods and bool(decision.any()):
+            option = out.get("option")
+            s = model_inputs(option.get("observation"), option.get("teammates"))
+            p = library.likelihoods(s, option.get("teammates"), out.get("teammates"))  # [E, N]
+            selector.observe(p.T, decision)
+        done = out.get("done").reshape(-1) & (played < episodes)
+        if bool(done.any()):
+            idx = done.nonzero().squeeze(1)
+            goal = out.get("status").reshape(-1) == GOAL
+            scored[idx, played[idx]] = goal[idx]
+            if belief_log is not None:
+                belief_log[idx, played[idx]] = selector.belief[idx]
+            selector.end_episode(goal, done)
+            played = played + done.long()
+            if progress is not None:
+                progress(int(done.sum()))
+            td = env.reset(out.set("_reset", out.get("done").clone()))
+        else:
+            td = out
+    return EvalResult(selector.name, scored, true_types, belief_log)

@@ -1,0 +1,164 @@
+"""Writing an evaluation: results.json / results.csv, table.md beside the paper, a figure."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from plastic_torch.evaluate import EvalResult, two_proportion_test
+
+__all__ = ["PAPER", "write_report"]
+
+#: The paper's numbers (Barrett & Stone 2015, §6), to set beside ours.
+PAPER = {
+    "limited": {
+        "bandit_at_100": 0.377,
+        "down_one": 0.190,
+        "fig3_y_axis": "0.34-0.44",
+        "claim": "PLASTIC beats Combined, Bandit, Random and Down One at p < 0.01 at every "
+        "episode and converges to Correct",
+    },
+    "full": {
+        "bandit_at_100": 0.341,
+        "down_one": 0.290,
+        "claim": "PLASTIC beats Combined after episode 3 (p < 0.05) and Bandit, Random, "
+        "Down One at p < 0.01 at every episode",
+    },
+}
+
+
+def write_report(results: list[EvalResult], out: str | Path, preset: str, meta: dict) -> Path:
+    """All outputs of an evaluation into ``out``; returns the folder."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    by_name = {r.method: r for r in results}
+    episodes = results[0].scored.shape[1]
+    rows = []
+    for r in results:
+        for e in range(episodes):
+            rows.append(
+                {
+                    "method": r.method,
+                    "episode": e + 1,
+                    "fraction": float(r.fraction[e]),
+                    "stderr": float(r.stderr[e]),
+                    "trials": r.scored.shape[0],
+                }
+            )
+    with open(out / "results.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    tests = {}
+    if "plastic" in by_name:
+        p = by_name["plastic"]
+        for r in results:
+            if r.method == "plastic":
+                continue
+            tests[r.method] = [
+                two_proportion_test(
+                    int(p.scored[:, e].sum()),
+                    p.scored.shape[0],
+                    int(r.scored[:, e].sum()),
+                    r.scored.shape[0],
+                )[1]
+                for e in range(episodes)
+            ]
+    summary = {
+        "meta": meta,
+        "paper": PAPER.get(preset),
+        "p_values_plastic_vs": tests,
+        "fraction": {r.method: r.fraction.tolist() for r in results},
+        "stderr": {r.method: r.stderr.tolist() for r in results},
+    }
+    (out / "results.json").write_text(json.dumps(summary, indent=1))
+    (out / "table.md").write_text(_table(results, tests, preset, meta))
+    _figure(results, out / "fraction_scored.png", preset)
+    if "plastic" in by_name and by_name["plastic"].beliefs is not None:
+        _beliefs(by_name["plastic"], out / "beliefs.png")
+    return out
+
+
+def _table(results, tests, preset, meta) -> str:
+    episodes = results[0].scored.shape[1]
+    marks = [e for e in (1, 2, 5, 10, 25, 100) if e <= episodes]
+    head = (
+        "| method | "
+        + " | ".join(f"episode {e}" for e in marks)
+        + " | mean | PLASTIC better at p<0.01 |"
+    )
+    lines = [
+        f"# Evaluation: preset `{preset}`",
+        "",
+        f"{meta.get('trials')} trials x {episodes} episodes, seed {meta.get('seed')}; "
+        "fraction of trials that scored (± standard error).",
+        "",
+        head,
+        "|---" * (len(marks) + 3) + "|",
+    ]
+    for r in results:
+        cells = [f"{r.fraction[e - 1]:.3f} ± {r.stderr[e - 1]:.3f}" for e in marks]
+        better = ""
+        if r.method in tests:
+            plastic = results_by(results, "plastic").fraction
+            wins = sum(
+                1
+                for e, pv in enumerate(tests[r.method])
+                if pv < 0.01 and plastic[e] > r.fraction[e]
+            )
+            better = f"{wins} of {episodes} episodes"
+        lines.append(
+            f"| {r.method} | " + " | ".join(cells) + f" | {r.fraction.mean():.3f} | {better} |"
+        )
+    paper = PAPER.get(preset)
+    if paper:
+        lines += ["", "The paper (its simulator and RoboCup teams, not ours):", ""]
+        lines += [f"- {k}: {v}" for k, v in paper.items()]
+    return "\n".join(lines) + "\n"
+
+
+def results_by(results, name):
+    return next(r for r in results if r.method == name)
+
+
+def _figure(results, path: Path, preset: str) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 4), dpi=100)
+    ax = fig.add_subplot()
+    for r in results:
+        x = range(1, r.scored.shape[1] + 1)
+        ax.errorbar(
+            list(x),
+            r.fraction.tolist(),
+            yerr=r.stderr.tolist(),
+            label=r.method,
+            capsize=2,
+            marker="o",
+            markersize=3,
+        )
+    ax.set_xlabel("Episode")
+    ax.set_ylabel("Fraction scored")
+    ax.set_title(f"{preset} HFO (as the paper's Figure {'3' if preset == 'limited' else '4'})")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def _beliefs(result: EvalResult, path: Path, trials: int = 4) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 2.5 * ((trials + 1) // 2)), dpi=100)
+    for i in range(trials):
+        ax = fig.add_subplot((trials + 1) // 2, 2, i + 1)
+        b = result.beliefs[i]  # [episodes, E]
+        for e in range(b.shape[1]):
+            ax.plot(
+                range(1, b.shape[0] + 1), b[:, e].tolist(), lw=2 if e == result.true_types[i] else 1
+            )
+        ax.set_title(f"trial {i}: true type {int(result.true_types[i])}", fontsize=9)
+        ax.set_ylim(0, 1)
+    fig.tight_layout()
+    fig.savefig(path)

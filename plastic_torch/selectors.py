@@ -1,0 +1,203 @@
+"""Choosing which library policy to act with: PLASTIC-Policy and its baselines, batched over trials.
+
+Every selector answers, for N trials at once, "which library entry acts now?" and learns from
+what it is told:
+
+* :meth:`Selector.start_trials` -- N new trials with their (hidden) true types;
+* :meth:`Selector.choose` -- ``[N]`` entry indices (``COMBINED`` = the combined policy);
+* :meth:`Selector.observe` -- after a decision: the ``[N, E]`` likelihoods of the observed
+  teammate moves under each entry's model, for the trials in a ``[N]`` mask;
+* :meth:`Selector.end_episode` -- after an episode of the trials in a ``[N]`` mask: scored or
+  not (trials run their episodes at their own pace).
+
+The baselines: ``correct`` (knows the type: upper bound), ``random`` (one random library policy per
+trial: lower bound), ``combined`` (one policy over every type's data), ``bandit`` (epsilon-greedy
+over the library, one pick per episode, reward = scored, epsilon from 0.1 down to 0 over the
+trial) and ``plastic`` (Algorithm 1). Register another with ``@register_selector("name")``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+__all__ = [
+    "COMBINED",
+    "SELECTORS",
+    "BanditSelector",
+    "CorrectSelector",
+    "PlasticSelector",
+    "RandomSelector",
+    "Selector",
+    "belief_update",
+    "make_selector",
+    "register_selector",
+]
+
+COMBINED = -1  # the index that means "the combined policy"
+SELECTORS: dict[str, type[Selector]] = {}
+
+
+def register_selector(name: str) -> Callable[[type[Selector]], type[Selector]]:
+    def wrap(cls: type[Selector]) -> type[Selector]:
+        if name in SELECTORS:
+            raise ValueError(f"selector {name!r} is already registered")
+        SELECTORS[name] = cls
+        cls.name = name
+        return cls
+
+    return wrap
+
+
+def make_selector(name: str, num_entries: int, episodes: int, **kwargs) -> Selector:
+    if name not in SELECTORS:
+        raise ValueError(f"unknown selector {name!r}; registered: {sorted(SELECTORS)}")
+    return SELECTORS[name](num_entries, episodes, **kwargs)
+
+
+def belief_update(belief: torch.Tensor, likelihood: torch.Tensor, eta: float) -> torch.Tensor:
+    """Algorithm 1's UpdateBeliefs then Normalize: ``b *= 1 - eta * (1 - P)``, rows sum to 1.
+
+    Args:
+        belief: ``[N, E]`` current beliefs; likelihood: ``[N, E]`` P(observed | model, s) in [0, 1].
+    """
+    loss = 1.0 - likelihood.clamp(0.0, 1.0)
+    belief = belief * (1.0 - eta * loss)
+    return belief / belief.sum(dim=-1, keepdim=True).clamp_min(1e-30)
+
+
+class Selector:
+    """Base class: subclasses override what they need (defaults learn nothing)."""
+
+    name = "selector"
+
+    def __init__(self, num_entries: int, episodes: int, seed: int = 0) -> None:
+        self.num_entries = num_entries
+        self.episodes = episodes
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def start_trials(self, true_types: torch.Tensor) -> None:
+        self.true_types = true_types.long()
+        self.episode = torch.zeros_like(self.true_types)  # [N] episodes each trial has played
+
+    def choose(self) -> torch.Tensor:  # [N]
+        raise NotImplementedError
+
+    def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
+        """``likelihood`` [N, E] for the trials where ``mask`` [N] is set."""
+
+    def end_episode(self, scored: torch.Tensor, mask: torch.Tensor | None = None) -> None:
+        """``scored`` [N] bool for the trials in ``mask`` [N] (all when None)."""
+        mask = torch.ones_like(scored, dtype=torch.bool) if mask is None else mask
+        self.episode = self.episode + mask.long()
+
+    @property
+    def needs_likelihoods(self) -> bool:
+        return False
+
+
+@register_selector("correct")
+class CorrectSelector(Selector):
+    def choose(self) -> torch.Tensor:
+        return self.true_types.clone()
+
+
+@register_selector("random")
+class RandomSelector(Selector):
+    def start_trials(self, true_types: torch.Tensor) -> None:
+        super().start_trials(true_types)
+        self.pick = torch.randint(0, self.num_entries, true_types.shape, generator=self.generator)
+
+    def choose(self) -> torch.Tensor:
+        return self.pick.clone()
+
+
+@register_selector("combined")
+class CombinedSelector(Selector):
+    def choose(self) -> torch.Tensor:
+        return torch.full_like(self.true_types, COMBINED)
+
+
+@register_selector("bandit")
+class BanditSelector(Selector):
+    """Epsilon-greedy over the library policies; one pick per episode; epsilon falls linearly
+    from ``epsilon`` to 0 over the trial's episodes; reward 1 for a goal."""
+
+    def __init__(self, num_entries: int, episodes: int, seed: int = 0, epsilon: float = 0.1):
+        super().__init__(num_entries, episodes, seed)
+        self.epsilon = epsilon
+
+    def start_trials(self, true_types: torch.Tensor) -> None:
+        super().start_trials(true_types)
+        n = true_types.shape[0]
+        self.counts = torch.zeros(n, self.num_entries)
+        self.values = torch.zeros(n, self.num_entries)
+        self._pick()
+
+    def current_epsilon(self) -> torch.Tensor:  # [N]
+        frac = 1.0 - self.episode.float() / max(1, self.episodes - 1)
+        return self.epsilon * frac.clamp_min(0.0)
+
+    def _pick(self, mask: torch.Tensor | None = None) -> None:
+        n = self.true_types.shape[0]
+        # untried arms first (ties broken at random), then the best mean
+        noise = torch.rand(n, self.num_entries, generator=self.generator) * 1e-6
+        score = torch.where(self.counts > 0, self.values, torch.full_like(self.values, 2.0)) + noise
+        greedy = score.argmax(dim=1)
+        explore = torch.rand(n, generator=self.generator) < self.current_epsilon()
+        random = torch.randint(0, self.num_entries, (n,), generator=self.generator)
+        pick = torch.where(explore, random, greedy)
+        self.pick = pick if mask is None else torch.where(mask, pick, self.pick)
+
+    def choose(self) -> torch.Tensor:
+        return self.pick.clone()
+
+    def end_episode(self, scored: torch.Tensor, mask: torch.Tensor | None = None) -> None:
+        mask = torch.ones_like(scored, dtype=torch.bool) if mask is None else mask
+        rows = mask.nonzero().squeeze(1)
+        arm = self.pick[rows]
+        self.counts[rows, arm] += 1
+        n = self.counts[rows, arm]
+        self.values[rows, arm] += (scored[rows].float() - self.values[rows, arm]) / n
+        super().end_episode(scored, mask)
+        self._pick(mask)
+
+
+@register_selector("plastic")
+class PlasticSelector(Selector):
+    """PLASTIC-Policy (Barrett & Stone 2015, Algorithm 1): beliefs over the library's entries from
+    a prior, updated after every decision by ``b *= 1 - eta (1 - P)``, kept across the episodes of
+    a trial; acts with the most likely entry."""
+
+    def __init__(
+        self,
+        num_entries: int,
+        episodes: int,
+        seed: int = 0,
+        eta: float = 0.1,
+        prior: torch.Tensor | None = None,
+    ):
+        super().__init__(num_entries, episodes, seed)
+        if not 0.0 < eta <= 1.0:
+            raise ValueError(f"eta = {eta}: must lie in (0, 1]")
+        self.eta = eta
+        prior = torch.full((num_entries,), 1.0 / num_entries) if prior is None else prior
+        if prior.shape != (num_entries,) or (prior < 0).any() or prior.sum() <= 0:
+            raise ValueError(f"prior must be [{num_entries}] non-negative with a positive sum")
+        self.prior = prior / prior.sum()
+
+    @property
+    def needs_likelihoods(self) -> bool:
+        return True
+
+    def start_trials(self, true_types: torch.Tensor) -> None:
+        super().start_trials(true_types)
+        self.belief = self.prior.expand(true_types.shape[0], -1).clone()  # [N, E]
+
+    def choose(self) -> torch.Tensor:
+        return self.belief.argmax(dim=1)
+
+    def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
+        updated = belief_update(self.belief, likelihood, self.eta)
+        self.belief = torch.where(mask[:, None], updated, self.belief)

@@ -1,0 +1,26 @@
+"""Statistics of the protocol against hand computations."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from plastic_torch.evaluate import EvalResult, two_proportion_test
+
+
+def test_two_proportion_test_by_hand():
+    # 40/100 vs 25/100: pooled 0.325, se = sqrt(0.325 * 0.675 * 0.02) = 0.066239, z = 2.2646
+    z, p = two_proportion_test(40, 100, 25, 100)
+    assert z == pytest.approx(0.15 / math.sqrt(0.325 * 0.675 * 0.02), rel=1e-9)
+    assert p == pytest.approx(0.02354, abs=2e-4)
+    assert two_proportion_test(5, 10, 5, 10) == (0.0, 1.0)
+    assert two_proportion_test(0, 10, 0, 10) == (0.0, 1.0)
+
+
+def test_fraction_and_standard_error():
+    scored = torch.tensor([[1, 0], [1, 1], [0, 0], [1, 0]], dtype=torch.bool)
+    r = EvalResult("x", scored, torch.zeros(4, dtype=torch.long))
+    assert r.fraction.tolist() == [0.75, 0.25]
+    assert r.stderr[0].item() == pytest.approx(math.sqrt(0.75 * 0.25 / 4))

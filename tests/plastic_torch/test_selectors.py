@@ -1,0 +1,105 @@
+"""The selectors: Algorithm 1's belief update on hand-made likelihoods, and the baselines."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from plastic_torch.selectors import (
+    COMBINED,
+    SELECTORS,
+    Selector,
+    belief_update,
+    make_selector,
+    register_selector,
+)
+
+
+def test_belief_update_matches_algorithm_1_by_hand():
+    belief = torch.tensor([[0.5, 0.25, 0.25]])
+    p = torch.tensor([[0.9, 0.2, 0.0]])
+    eta = 0.1
+    # loss = 1 - P = [0.1, 0.8, 1.0]; b *= 1 - eta * loss = [0.99, 0.92, 0.90]
+    raw = torch.tensor([0.5 * 0.99, 0.25 * 0.92, 0.25 * 0.90])
+    expected = raw / raw.sum()
+    assert torch.allclose(belief_update(belief, p, eta), expected[None], atol=1e-7)
+    # the jmribeiro/PLASTIC-Algorithms form b *= 1 - eta (1 - P), then normalise, is the same
+    jm = belief * (1 - eta * (1 - p))
+    assert torch.allclose(belief_update(belief, p, eta), jm / jm.sum(), atol=1e-7)
+
+
+def test_beliefs_concentrate_on_the_model_that_predicts_well():
+    selector = make_selector("plastic", num_entries=4, episodes=10)
+    selector.start_trials(torch.tensor([2, 0]))
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(200):
+        p = torch.rand(2, 4, generator=gen) * 0.3  # poor predictions everywhere ...
+        p[0, 2] = 0.9  # ... but trial 0's true model (entry 2) predicts well
+        p[1, 0] = 0.9
+        selector.observe(p, torch.tensor([True, True]))
+    assert selector.belief[0, 2] > 0.99 and selector.belief[1, 0] > 0.99
+    assert torch.equal(selector.choose(), torch.tensor([2, 0]))
+
+
+def test_beliefs_only_move_where_the_mask_is_set_and_persist_across_episodes():
+    selector = make_selector("plastic", num_entries=3, episodes=10)
+    selector.start_trials(torch.tensor([0, 1]))
+    p = torch.tensor([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    selector.observe(p, torch.tensor([True, False]))
+    assert torch.allclose(selector.belief[1], torch.full((3,), 1 / 3))
+    before = selector.belief.clone()
+    selector.end_episode(torch.tensor([True, False]))
+    assert torch.equal(selector.belief, before)
+
+
+def test_correct_random_combined():
+    types = torch.tensor([3, 1, 4, 1, 5])
+    correct = make_selector("correct", 7, 25)
+    correct.start_trials(types)
+    assert torch.equal(correct.choose(), types)
+    random = make_selector("random", 7, 25, seed=1)
+    random.start_trials(types)
+    first = random.choose()
+    random.end_episode(torch.ones(5, dtype=torch.bool))
+    assert torch.equal(random.choose(), first)  # one policy for the whole trial
+    combined = make_selector("combined", 7, 25)
+    combined.start_trials(types)
+    assert (combined.choose() == COMBINED).all()
+
+
+def test_bandit_tries_every_arm_then_exploits_with_decaying_epsilon():
+    bandit = make_selector("bandit", num_entries=3, episodes=100, seed=0)
+    bandit.start_trials(torch.zeros(500, dtype=torch.long))
+    assert bandit.current_epsilon()[0].item() == pytest.approx(0.1)
+    good = 2  # only arm 2 scores
+    for _ in range(99):
+        scored = bandit.choose() == good
+        bandit.end_episode(scored)
+    assert bandit.current_epsilon()[0].item() == pytest.approx(0.0)
+    assert (bandit.choose() == good).float().mean() > 0.99
+    assert (bandit.counts.sum(dim=1) == 99).all()
+    # trials end episodes at their own pace: only the masked ones count one more
+    mask = torch.zeros(500, dtype=torch.bool)
+    mask[:10] = True
+    bandit.end_episode(torch.zeros(500, dtype=torch.bool), mask)
+    assert (bandit.counts.sum(dim=1)[:10] == 100).all() and (
+        bandit.counts.sum(dim=1)[10:] == 99
+    ).all()
+
+
+def test_users_register_their_own_selector():
+    @register_selector("always_first_test")
+    class AlwaysFirst(Selector):
+        def choose(self):
+            return torch.zeros_like(self.true_types)
+
+    try:
+        s = make_selector("always_first_test", 5, 3)
+        s.start_trials(torch.tensor([4, 2]))
+        assert torch.equal(s.choose(), torch.tensor([0, 0]))
+        with pytest.raises(ValueError, match="already registered"):
+            register_selector("always_first_test")(AlwaysFirst)
+    finally:
+        SELECTORS.pop("always_first_test")
+    with pytest.raises(ValueError, match="plastic"):
+        make_selector("thompson_nope", 5, 3)
