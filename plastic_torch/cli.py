@@ -122,7 +122,16 @@ def cmd_train(args: argparse.Namespace) -> Path:
         }
         entries.append(LibraryEntry(teammate, q, model, info))
         print(f"{teammate}: {data.shape[0]} transitions, fitted in {info['fqi_seconds']} s")
-    combined_data = torch.cat(datasets)
+    per_type = exp.train.combined_per_type
+    generator = torch.Generator().manual_seed(exp.seed)
+    combined_data = torch.cat(
+        [
+            d
+            if per_type is None or len(d) <= per_type
+            else d[torch.randperm(len(d), generator=generator)[:per_type]]
+            for d in datasets
+        ]
+    )
     q, history = fit_policy(combined_data, exp.q, exp.fqi, actions.num_actions, writer=writer)
     combined = LibraryEntry("combined", q, None, {"transitions": combined_data.shape[0]})
     meta = LibraryMeta(

@@ -7,6 +7,7 @@
 [q]          # plastic_torch.q_function.QConfig (with a [q.tile_coding] table)
 [fqi]        # plastic_torch.fqi.FQIConfig
 [model]      # plastic_torch.teammate_model.TeammateModelConfig
+[train]      # TrainSettings: the combined policy's data
 ```
 
 Every table is optional (defaults apply); an unknown table or key is an error naming it and the
@@ -28,7 +29,7 @@ from plastic_torch.fqi import FQIConfig
 from plastic_torch.q_function import QConfig
 from plastic_torch.teammate_model import TeammateModelConfig
 
-__all__ = ["EnvSettings", "ExperimentConfig", "load_experiment"]
+__all__ = ["EnvSettings", "ExperimentConfig", "TrainSettings", "load_experiment"]
 
 SEVEN_STYLES = (
     "sharpshooter",
@@ -52,6 +53,14 @@ class EnvSettings:
 
 
 @dataclass(frozen=True)
+class TrainSettings:
+    """What ``plastic train`` fits beyond each type's FQI and model."""
+
+    combined_per_type: int | None = 200_000  # transitions per type in the combined policy's data
+    # (None: all; the paper used all, which at 100,000 episodes x 7 types exceeds 8 GB here)
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     name: str = "limited"
     seed: int = 0
@@ -61,6 +70,7 @@ class ExperimentConfig:
     q: QConfig = field(default_factory=QConfig)
     fqi: FQIConfig = field(default_factory=FQIConfig)
     model: TeammateModelConfig = field(default_factory=TeammateModelConfig)
+    train: TrainSettings = field(default_factory=TrainSettings)
 
     @property
     def preset(self) -> str:
@@ -70,7 +80,7 @@ class ExperimentConfig:
         return dataclasses.asdict(self)
 
 
-_TABLES = {"hfo", "env", "collect", "q", "fqi", "model"}
+_TABLES = {"hfo", "env", "collect", "q", "fqi", "model", "train"}
 _TOP = {"name", "seed"}
 
 
@@ -120,4 +130,5 @@ def load_experiment(
         q=q_config,
         fqi=_strict(FQIConfig, dict(fqi), "fqi") if fqi else FQIConfig(),
         model=_strict(TeammateModelConfig, dict(doc.get("model", {})), "model"),
+        train=_strict(TrainSettings, dict(doc.get("train", {})), "train"),
     )
