@@ -50,6 +50,17 @@ class EvalResult:
         return (p * (1 - p) / self.scored.shape[0]).sqrt()
 
 
+def _greedy(library: PolicyLibrary, choice: torch.Tensor, td) -> torch.Tensor:
+    """Greedy legal actions ``[H]`` with each row's chosen entry (``COMBINED``: the combined)."""
+    obs, mask = td.get("observation"), td.get("action_mask")
+    q = torch.zeros(mask.shape)
+    for entry in choice.unique().tolist():
+        rows = (choice == entry).nonzero().squeeze(1)
+        module = library.combined.q if entry == COMBINED else library[library.names[entry]].q
+        q[rows] = module.q_values(obs[rows])
+    return masked_max(q, mask)[1]
+
+
 def two_proportion_test(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
     """The two-population binomial (pooled two-proportion z) test of H0: p1 == p2.
 
@@ -83,22 +94,23 @@ def run_trials(
     beliefs = [] if hasattr(selector, "belief") or selector.needs_likelihoods else None
     belief_log = torch.zeros(n, episodes, len(library)) if beliefs is not None else None
     td = env.reset()
+    action = torch.zeros(n, dtype=torch.long)
     while bool((played < episodes).any()):
-        choice = selector.choose()  # [N]
-        obs = td.get("observation")
-        q_all = library.q_values(obs)  # [E, N, A]
-        rows = torch.arange(n)
-        q = q_all[choice.clamp_min(0), rows]  # [N, A]
-        if library.combined is not None and bool((choice == COMBINED).any()):
-            q = torch.where((choice == COMBINED)[:, None], library.combined.q.q_values(obs), q)
-        _, action = masked_max(q, td.get("action_mask"))
+        # only the trials asked for a decision use their action: compute Q for those alone
+        deciding = td.get("decision").reshape(-1).nonzero().squeeze(1)
+        if deciding.numel() > 0:
+            action = action.clone()
+            action[deciding] = _greedy(library, selector.choose()[deciding], td[deciding])
         out = env.step(td.set("action", action))["next"]
         decision = out.get("decision").reshape(-1) & (played < episodes)
         if selector.needs_likelihoods and bool(decision.any()):
-            option = out.get("option")
+            rows = decision.nonzero().squeeze(1)
+            option = out.get("option")[rows]
             s = model_inputs(option.get("observation"), option.get("teammates"))
-            p = library.likelihoods(s, option.get("teammates"), out.get("teammates"))  # [E, N]
-            selector.observe(p.T, decision)
+            p = library.likelihoods(s, option.get("teammates"), out.get("teammates")[rows])
+            likelihood = torch.zeros(n, len(library))
+            likelihood[rows] = p.T  # [E, H] -> [H, E]
+            selector.observe(likelihood, decision)
         done = out.get("done").reshape(-1) & (played < episodes)
         if bool(done.any()):
             idx = done.nonzero().squeeze(1)

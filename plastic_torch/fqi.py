@@ -52,7 +52,7 @@ class FQIConfig:
     cache_encoding: bool = True
     """Encode every s and s' once (linear head: 2 x 4 B x n_active per sample); False: per batch."""
     progress: bool = True
-    """Show a tqdm progress bar over iterations."""
+    """Show a tqdm progress bar over iterations (on a terminal only)."""
 
     def __post_init__(self) -> None:
         self.validate()
@@ -276,7 +276,10 @@ def fitted_q_iteration(
     phi_next = _encode_all(q, data.next_state, chunk) if encoded else data.next_state
     n = len(data)
     history: list[dict] = []
-    bar = trange(config.iterations, desc="fqi", disable=not config.progress, leave=False)
+    # disable=None: no bar when stderr is not a terminal (logs, CI), as tqdm documents
+    bar = trange(
+        config.iterations, desc="fqi", disable=None if config.progress else True, leave=False
+    )
     for it in bar:
         start = time.perf_counter()
         q_next = _evaluate(q, phi_next, encoded, chunk)  # [N, A]
