@@ -296,8 +296,10 @@ def cmd_evaluate(args: argparse.Namespace) -> Path:
         actions.num_teammates,
     )
     make_env = _trial_env_factory(exp, library.names)
+    # the trials' true types: uniform over the library's types, from a stream of their own
+    trial_seed = exp.seed + 7_000_001
     types = torch.randint(
-        0, len(library), (args.trials,), generator=torch.Generator().manual_seed(exp.seed)
+        0, len(library), (args.trials,), generator=torch.Generator().manual_seed(trial_seed)
     )
     results = []
     for method in args.methods.split(","):

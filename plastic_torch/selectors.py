@@ -56,6 +56,12 @@ def make_selector(name: str, num_entries: int, episodes: int, **kwargs) -> Selec
     return SELECTORS[name](num_entries, episodes, **kwargs)
 
 
+def _stream(seed: int, name: str) -> int:
+    """A seed of its own for each selector, so that no selector's draws repeat another stream
+    seeded with the same number (e.g. the draw of the trials' true types)."""
+    return (seed * 1_000_003 + sum(ord(c) * 31**i for i, c in enumerate(name))) % (2**63)
+
+
 def belief_update(belief: torch.Tensor, likelihood: torch.Tensor, eta: float) -> torch.Tensor:
     """Algorithm 1's UpdateBeliefs then Normalize: ``b *= 1 - eta * (1 - P)``, rows sum to 1.
 
@@ -75,7 +81,7 @@ class Selector:
     def __init__(self, num_entries: int, episodes: int, seed: int = 0) -> None:
         self.num_entries = num_entries
         self.episodes = episodes
-        self.generator = torch.Generator().manual_seed(seed)
+        self.generator = torch.Generator().manual_seed(_stream(seed, type(self).name))
 
     def start_trials(self, true_types: torch.Tensor) -> None:
         self.true_types = true_types.long()

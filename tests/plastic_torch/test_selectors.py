@@ -62,6 +62,11 @@ def test_correct_random_combined():
     first = random.choose()
     random.end_episode(torch.ones(5, dtype=torch.bool))
     assert torch.equal(random.choose(), first)  # one policy for the whole trial
+    # its picks do not repeat a draw of the true types made from the same seed
+    types = torch.randint(0, 7, (200,), generator=torch.Generator().manual_seed(1))
+    random = make_selector("random", 7, 25, seed=1)
+    random.start_trials(types)
+    assert (random.choose() == types).float().mean() < 0.4
     combined = make_selector("combined", 7, 25)
     combined.start_trials(types)
     assert (combined.choose() == COMBINED).all()
