@@ -17,7 +17,7 @@ import torch
 
 from envs.hfo.params import HFOConfig, ServerParams
 
-__all__ = ["Command", "Commands", "Side", "Status", "WorldState"]
+__all__ = ["BATCHED_FIELDS", "Command", "Commands", "Side", "Status", "WorldState"]
 
 
 class Status(IntEnum):
@@ -200,19 +200,19 @@ class WorldState:
         """A copy with episodes ``idx`` ([K] long) replaced by the K episodes of ``sub``."""
         fields = {
             name: getattr(self, name).index_copy(0, idx, getattr(sub, name))
-            for name in _BATCHED_FIELDS
+            for name in BATCHED_FIELDS
         }
         return self.replace(**fields)
 
     def to(self, device: torch.device | str) -> WorldState:
-        moved = {name: getattr(self, name).to(device) for name in (*_BATCHED_FIELDS, "side")}
+        moved = {name: getattr(self, name).to(device) for name in (*BATCHED_FIELDS, "side")}
         return self.replace(**moved)
 
     def index(self, idx: torch.Tensor | slice | int) -> WorldState:
         """The sub-batch ``idx`` of episodes (keeps the batch dimension)."""
         if isinstance(idx, int):
             idx = slice(idx, idx + 1)
-        return self.replace(**{name: getattr(self, name)[idx] for name in _BATCHED_FIELDS})
+        return self.replace(**{name: getattr(self, name)[idx] for name in BATCHED_FIELDS})
 
     def validate(self, config: HFOConfig | None = None) -> None:
         """Check shapes and dtypes; raise ValueError naming the first bad field."""
@@ -246,7 +246,7 @@ class WorldState:
         return finite & torch.isfinite(self.body).all(1)
 
 
-_BATCHED_FIELDS = (
+BATCHED_FIELDS = (
     "pos",
     "vel",
     "body",

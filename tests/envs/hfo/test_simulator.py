@@ -7,21 +7,9 @@ import torch
 
 from envs.hfo.params import HFOConfig
 from envs.hfo.simulator import HFOSimulator
-from envs.hfo.state import Commands, Status
+from envs.hfo.state import BATCHED_FIELDS, Commands, Status
 
-FIELDS = (
-    "pos",
-    "vel",
-    "body",
-    "stamina",
-    "effort",
-    "recovery",
-    "capacity",
-    "cycle",
-    "untouched",
-    "defense_hold",
-    "status",
-)
+FIELDS = BATCHED_FIELDS  # every per-episode field of the state
 
 
 def rollout(config, seed, cycles=150, batch=64, device="cpu", autoreset=True):
