@@ -246,6 +246,7 @@ class WorldState:
         return finite & torch.isfinite(self.body).all(1)
 
 
+#: The fields of a WorldState that hold one row per episode (a leading [B] dimension).
 BATCHED_FIELDS = (
     "pos",
     "vel",
