@@ -342,7 +342,7 @@ class HFOEnv(EnvBase):
             frozen = ~opt.running & ~state.done  # (the simulator itself freezes ended episodes)
             if bool(frozen.any()):
                 new_state = new_state.where(frozen, state)
-                new_memory = _where_memory(frozen, memory, new_memory)
+                new_memory = new_memory.where(frozen, memory)
             cycles += opt.running.long()
             was_running = opt.running
             opt = update_options(
@@ -460,19 +460,6 @@ def _tell_receiver(memory: TeamMemory, opt: OptionState, released: torch.Tensor)
     return memory.replace(
         receiver=torch.where(passed, opt.receiver, memory.receiver),
         receive_at=torch.where(passed[:, None], opt.target, memory.receive_at),
-    )
-
-
-def _where_memory(mask: torch.Tensor, old: TeamMemory, new: TeamMemory) -> TeamMemory:
-    """``old`` for the episodes in ``mask``, ``new`` elsewhere."""
-    import dataclasses
-
-    idx = mask.nonzero().squeeze(1)
-    return new.replace(
-        **{
-            f.name: getattr(new, f.name).index_copy(0, idx, getattr(old, f.name)[idx])
-            for f in dataclasses.fields(new)
-        }
     )
 
 

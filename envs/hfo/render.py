@@ -589,4 +589,3 @@ def replay_episode(
 # ---------------------------------------------------------------------------- HTML player
 # the self-contained HTML player (inline JS, no network), filled in by Replay.save_html
 _HTML_TEMPLATE = (Path(__file__).with_name("replay_player.html")).read_text()
-

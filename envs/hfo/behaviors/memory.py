@@ -62,15 +62,31 @@ class TeamMemory:
     def replace(self, **changes) -> TeamMemory:
         return dataclasses.replace(self, **changes)
 
+    def index(self, idx: torch.Tensor) -> TeamMemory:
+        """The sub-batch of episodes ``idx`` ([K] long)."""
+        return self.replace(
+            **{f.name: getattr(self, f.name)[idx] for f in dataclasses.fields(self)}
+        )
+
+    def put(self, idx: torch.Tensor, sub: TeamMemory) -> TeamMemory:
+        """A copy with episodes ``idx`` ([K] long) replaced by the K episodes of ``sub``."""
+        return self.replace(
+            **{
+                f.name: getattr(self, f.name).index_copy(0, idx, getattr(sub, f.name))
+                for f in dataclasses.fields(self)
+            }
+        )
+
+    def where(self, mask: torch.Tensor, other: TeamMemory) -> TeamMemory:
+        """Episode-wise select: ``other`` where ``mask`` ([B] bool) is set, ``self`` elsewhere."""
+        idx = mask.nonzero().squeeze(1)
+        return self.put(idx, other.index(idx))
+
     def reset(self, mask: torch.Tensor) -> TeamMemory:
         """Forget the episodes where ``mask`` ([B] bool) is set."""
         idx = mask.nonzero().squeeze(1)
         if idx.numel() == 0:
             return self
-        fresh = TeamMemory.empty(idx.numel(), self.intent.shape[1], self.intent.device)
-        return self.replace(
-            **{
-                f.name: getattr(self, f.name).index_copy(0, idx, getattr(fresh, f.name))
-                for f in dataclasses.fields(self)
-            }
+        return self.put(
+            idx, TeamMemory.empty(idx.numel(), self.intent.shape[1], self.intent.device)
         )

@@ -170,33 +170,14 @@ class ScriptedTeam:
                 continue
             sub_icpt = Intercept(icpt.cycles[idx], icpt.point[idx])
             sub_action, sub_memory = behavior.act(
-                state.index(idx), _index(memory, idx), sub_icpt, self.server
+                state.index(idx), memory.index(idx), sub_icpt, self.server
             )
             n_off = state.num_offense
             rows = idx[:, None].expand(-1, n_off)
             cols = torch.arange(n_off, device=idx.device)[None].expand_as(rows)
             action = action.put((rows, cols), sub_action)
-            memory = _put(memory, idx, sub_memory)
+            memory = memory.put(idx, sub_memory)
         return action.commands(), memory, icpt
-
-
-def _index(memory: TeamMemory, idx: torch.Tensor) -> TeamMemory:
-    import dataclasses
-
-    return memory.replace(
-        **{f.name: getattr(memory, f.name)[idx] for f in dataclasses.fields(memory)}
-    )
-
-
-def _put(memory: TeamMemory, idx: torch.Tensor, sub: TeamMemory) -> TeamMemory:
-    import dataclasses
-
-    return memory.replace(
-        **{
-            f.name: getattr(memory, f.name).index_copy(0, idx, getattr(sub, f.name))
-            for f in dataclasses.fields(memory)
-        }
-    )
 
 
 class ScriptedMatch:
