@@ -6,10 +6,13 @@ Commands (each prints where its outputs went):
 * ``render`` -- a PNG of a start state and an animated replay (GIF + HTML) of one episode;
 * ``behaviors`` -- the behaviour report of the teammate zoo (a markdown table);
 * ``sanity`` -- scoring rates of random and heuristic ad hoc agents, Down One, scripted teams;
-* ``demo``   -- what ``make demo`` runs: a replay and a short benchmark on the limited preset.
+* ``collect`` / ``train`` / ``evaluate`` / ``crossplay`` / ``heldout`` / ``reproduce`` -- the
+  experiment stages (``plastic_torch.stages``);
+* ``demo``   -- what ``make demo`` runs: ``reproduce`` on the smoke budget, then replays.
 
 Configs: ``--config configs/limited.toml`` (or ``--preset limited``), then ``--set hfo.key=value``
-for any field. The CLI is the only module of ``plastic_torch`` that imports ``envs``.
+for any field. The CLI (this module and ``stages``) is the only part of ``plastic_torch`` that
+imports ``envs``.
 """
 
 from __future__ import annotations
@@ -21,8 +24,15 @@ import time
 from pathlib import Path
 
 from plastic_torch.config_overrides import apply_overrides
-
-RUNS = Path("runs")
+from plastic_torch.stages import (
+    RUNS,
+    cmd_collect,
+    cmd_crossplay,
+    cmd_evaluate,
+    cmd_heldout,
+    cmd_reproduce,
+    cmd_train,
+)
 
 
 def _hfo_config(args: argparse.Namespace):
@@ -31,123 +41,6 @@ def _hfo_config(args: argparse.Namespace):
     doc = load_toml(args.config) if args.config else {"hfo": {"preset": args.preset}}
     doc = apply_overrides(doc, args.set or [])
     return HFOConfig.from_dict(doc.get("hfo", {}), where=str(args.config or args.preset))
-
-
-def _experiment(args: argparse.Namespace):
-    from plastic_torch.experiment import load_experiment
-
-    return load_experiment(args.config, args.set)
-
-
-def _run_folder(exp) -> Path:
-    """Where an experiment's data and library live (the same for every stage, to resume)."""
-    return RUNS / f"{exp.name}__{exp.seed}"
-
-
-def _writer(exp, stage: str):
-    """A tensorboard run ``runs/<exp>__<seed>__<time>/`` with the config logged as text."""
-    import json
-
-    from torch.utils.tensorboard import SummaryWriter
-
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    writer = SummaryWriter(str(RUNS / f"{exp.name}__{exp.seed}__{stamp}_{stage}"))
-    writer.add_text("config", "```\n" + json.dumps(exp.to_dict(), indent=1, default=str) + "\n```")
-    return writer
-
-
-def _env_factory(exp, teammate: str, mode: str = "async"):
-    from envs.hfo.env import make_env
-    from envs.hfo.params import HFOConfig
-
-    config = HFOConfig.from_dict(exp.hfo, where="hfo")
-
-    def make(seed: int, num_envs: int):
-        return make_env(
-            exp.preset,
-            num_envs=num_envs,
-            seed=seed,
-            teammates=teammate,
-            feature_set=exp.env.feature_set,
-            config=config,
-            off_ball_cycles=exp.env.off_ball_cycles,
-            mode=mode,
-        )
-
-    return make
-
-
-def cmd_collect(args: argparse.Namespace) -> Path:
-    from envs.hfo.policies import RandomLegalPolicy
-    from plastic_torch.collect import collect_type
-
-    exp = _experiment(args)
-    root = _run_folder(exp) / "data"
-    types = args.types.split(",") if args.types else list(exp.env.teammates)
-    for i, teammate in enumerate(types):
-        started = time.perf_counter()
-        policy = RandomLegalPolicy(exp.seed + i)
-        collect_type(root, teammate, _env_factory(exp, teammate), policy, exp.collect)
-        print(f"{teammate}: done in {time.perf_counter() - started:.1f} s -> {root / teammate}")
-    return root
-
-
-def cmd_train(args: argparse.Namespace) -> Path:
-    import torch
-
-    from envs.hfo.actions import ActionSet
-    from envs.hfo.features import PRESET_FEATURE_SETS, num_features
-    from envs.hfo.params import HFOConfig
-    from plastic_torch.collect import load_transitions
-    from plastic_torch.library import LibraryEntry, LibraryMeta, PolicyLibrary
-    from plastic_torch.train import fit_policy, fit_teammate_model
-
-    exp = _experiment(args)
-    config = HFOConfig.from_dict(exp.hfo, where="hfo")
-    actions = ActionSet(config.num_offense - 1)
-    feature_set = exp.env.feature_set or PRESET_FEATURE_SETS.get(exp.preset, "paper")
-    folder = _run_folder(exp)
-    writer = _writer(exp, "train")
-    entries, datasets = [], []
-    for teammate in exp.env.teammates:
-        data = load_transitions(folder / "data" / teammate)
-        datasets.append(data)
-        started = time.perf_counter()
-        q, history = fit_policy(data, exp.q, exp.fqi, actions.num_actions, writer=writer)
-        model = fit_teammate_model(data, exp.model)
-        info = {
-            "transitions": data.shape[0],
-            "fqi_seconds": round(time.perf_counter() - started, 1),
-            "bellman_residual": history[-1]["bellman_residual"] if history else None,
-        }
-        entries.append(LibraryEntry(teammate, q, model, info))
-        print(f"{teammate}: {data.shape[0]} transitions, fitted in {info['fqi_seconds']} s")
-    per_type = exp.train.combined_per_type
-    generator = torch.Generator().manual_seed(exp.seed)
-    combined_data = torch.cat(
-        [
-            d
-            if per_type is None or len(d) <= per_type
-            else d[torch.randperm(len(d), generator=generator)[:per_type]]
-            for d in datasets
-        ]
-    )
-    q, history = fit_policy(combined_data, exp.q, exp.fqi, actions.num_actions, writer=writer)
-    combined = LibraryEntry("combined", q, None, {"transitions": combined_data.shape[0]})
-    meta = LibraryMeta(
-        feature_set=feature_set,
-        num_features=num_features(feature_set, actions.num_teammates),
-        num_actions=actions.num_actions,
-        num_teammates=actions.num_teammates,
-        preset=exp.preset,
-        extra={"hfo": exp.hfo, "experiment": exp.name},
-    )
-    library = PolicyLibrary(meta, entries, combined=combined)
-    out = folder / "library"
-    library.save(out)
-    writer.close()
-    print(f"library of {len(library)} entries (+ combined): {out}")
-    return out
 
 
 def _add_config_args(parser: argparse.ArgumentParser) -> None:
@@ -248,128 +141,12 @@ def cmd_sanity(args: argparse.Namespace) -> None:
     print(text + f"wrote {out}")
 
 
-def _down_one(exp, trials: int, episodes: int, seed: int):
-    """The team without the ad hoc agent, all scripted: [trials, episodes] scored."""
-    import torch
-
-    from envs.hfo.behaviors import ScriptedMatch, ScriptedTeam
-    from envs.hfo.params import HFOConfig
-    from envs.hfo.state import Status
-    from plastic_torch.evaluate import EvalResult
-
-    config = HFOConfig.from_dict(exp.hfo, where="hfo")
-    config = HFOConfig.from_dict({**exp.hfo, "num_offense": config.num_offense - 1}, where="hfo")
-    team = ScriptedTeam(config, list(exp.env.teammates))
-    types = torch.randint(
-        0, len(exp.env.teammates), (trials,), generator=torch.Generator().manual_seed(seed)
-    )
-    batch = types.repeat_interleave(episodes)
-    match = ScriptedMatch(config, team, batch, len(batch), seed=seed, autoreset=False)
-    while not bool(match.state.done.all()):
-        match.step()
-    scored = (match.state.status == Status.GOAL).reshape(trials, episodes)
-    return EvalResult("down_one", scored, types)
-
-
-def cmd_evaluate(args: argparse.Namespace) -> Path:
-    import torch
-
-    from plastic_torch.evaluate import run_trials
-    from plastic_torch.library import PolicyLibrary
-    from plastic_torch.report import write_report
-    from plastic_torch.selectors import make_selector
-
-    exp = _experiment(args)
-    folder = _run_folder(exp)
-    library = PolicyLibrary.load(folder / "library")
-    from envs.hfo.actions import ActionSet
-    from envs.hfo.features import PRESET_FEATURE_SETS, num_features
-    from envs.hfo.params import HFOConfig
-
-    config = HFOConfig.from_dict(exp.hfo, where="hfo")
-    actions = ActionSet(config.num_offense - 1)
-    feature_set = exp.env.feature_set or PRESET_FEATURE_SETS.get(exp.preset, "paper")
-    library.check_compatible(
-        feature_set,
-        num_features(feature_set, actions.num_teammates),
-        actions.num_actions,
-        actions.num_teammates,
-    )
-    make_env = _trial_env_factory(exp, library.names)
-    # the trials' true types: uniform over the library's types, from a stream of their own
-    trial_seed = exp.seed + 7_000_001
-    types = torch.randint(
-        0, len(library), (args.trials,), generator=torch.Generator().manual_seed(trial_seed)
-    )
-    results = []
-    for method in args.methods.split(","):
-        started = time.perf_counter()
-        if method == "down_one":
-            result = _down_one(exp, args.trials, args.episodes, exp.seed)
-        else:
-            selector = make_selector(method, len(library), args.episodes, seed=exp.seed)
-            result = run_trials(
-                make_env, library, selector, types, args.episodes, seed=exp.seed + 1
-            )
-        results.append(result)
-        print(
-            f"{method:9s} mean fraction scored {result.fraction.mean():.3f} "
-            f"({time.perf_counter() - started:.0f} s)"
-        )
-    meta = {
-        "trials": args.trials,
-        "episodes": args.episodes,
-        "seed": exp.seed,
-        "library": str(folder / "library"),
-        "experiment": exp.name,
-    }
-    out = write_report(results, folder / "results", exp.preset, meta)
-    print(
-        f"table:   {out / 'table.md'}\nfigure:  {out / 'fraction_scored.png'}\n"
-        f"results: {out / 'results.json'}, {out / 'results.csv'}"
-    )
-    return out
-
-
-def _trial_env_factory(exp, teammates):
-    from envs.hfo.env import make_env
-    from envs.hfo.params import HFOConfig
-
-    config = HFOConfig.from_dict(exp.hfo, where="hfo")
-
-    def make(seed, num_envs, types):
-        return make_env(
-            exp.preset,
-            num_envs=num_envs,
-            seed=seed,
-            teammates=list(teammates),
-            teammate_types=types,
-            feature_set=exp.env.feature_set,
-            config=config,
-            off_ball_cycles=exp.env.off_ball_cycles,
-            mode="async",
-        )
-
-    return make
-
-
-def cmd_reproduce(args: argparse.Namespace) -> Path:
-    """collect -> train -> evaluate -> report, each stage resuming where it stopped."""
-    started = time.perf_counter()
-    cmd_collect(args)
-    if not (_run_folder(_experiment(args)) / "library" / "manifest.json").exists():
-        cmd_train(args)
-    out = cmd_evaluate(args)
-    print(f"reproduce finished in {time.perf_counter() - started:.0f} s")
-    return out
-
-
 def cmd_demo(args: argparse.Namespace) -> None:
     """The smoke budget of the limited preset end to end, then a replay per teammate type."""
     started = time.perf_counter()
     print("== plastic demo: collect -> train -> evaluate on configs/smoke.toml (a tiny budget) ==")
     args.config, args.set, args.types = Path("configs/smoke.toml"), [], None
-    args.trials, args.episodes = 100, 5
+    args.trials, args.episodes, args.cross_play_episodes = 100, 5, 100
     args.methods = "plastic,correct,random,combined,bandit,down_one"
     out = cmd_reproduce(args)
     args.preset, args.max_cycles, args.config = "limited", None, None
@@ -387,6 +164,12 @@ def _add_eval_args(parser: argparse.ArgumentParser) -> None:
         "--methods",
         default="plastic,correct,random,combined,bandit,down_one",
         help="comma-separated selectors (registered names) and down_one",
+    )
+    parser.add_argument(
+        "--cross-play-episodes",
+        type=int,
+        default=1000,
+        help="episodes per cell of the cross-play matrix (reproduce: 0 skips it)",
     )
 
 
@@ -445,6 +228,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(evaluate)
     _add_eval_args(evaluate)
     evaluate.set_defaults(func=cmd_evaluate)
+
+    crossplay = sub.add_parser("crossplay", help="each library policy with each teammate type")
+    _add_config_args(crossplay)
+    _add_eval_args(crossplay)
+    crossplay.set_defaults(func=cmd_crossplay)
+
+    heldout = sub.add_parser("heldout", help="PLASTIC and baselines with types not in the library")
+    _add_config_args(heldout)
+    _add_eval_args(heldout)
+    heldout.add_argument("--heldout-types", type=int, default=7, help="sampled styles to draw")
+    heldout.set_defaults(func=cmd_heldout)
 
     reproduce = sub.add_parser("reproduce", help="collect -> train -> evaluate -> report")
     _add_config_args(reproduce)

@@ -33,7 +33,15 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
-__all__ = ["CollectConfig", "collect_type", "load_transitions", "transitions_from_frames"]
+__all__ = [
+    "CollectConfig",
+    "collect_type",
+    "load_transitions",
+    "missing_shards",
+    "play_shard",
+    "transitions_from_frames",
+    "write_shard",
+]
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
 
@@ -142,30 +150,67 @@ def collect_type(
         The type's folder. Running again with the same arguments continues an interrupted run.
     """
     folder = Path(root) / type_name
-    folder.mkdir(parents=True, exist_ok=True)
-    progress = _read_progress(folder, config)
-    n_shards = -(-config.episodes // config.shard_episodes)
-    for k in range(n_shards):
-        name = f"shard_{k:05d}"
-        if name in progress["shards"]:
-            continue
-        episodes = min(config.shard_episodes, config.episodes - k * config.shard_episodes)
+    for k, episodes in missing_shards(folder, config):
         started = time.perf_counter()
-        data = _play_shard(
-            make_env, policy, episodes, config, config.seed + k, k * config.shard_episodes
-        )
-        tmp = folder / f".{name}.tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        data.memmap_(prefix=str(tmp))
-        os.replace(tmp, folder / name)
-        progress["shards"][name] = {
-            "episodes": episodes,
-            "transitions": data.shape[0],
-            "seconds": round(time.perf_counter() - started, 2),
-        }
-        _write_json(folder / "progress.json", progress)
-        log(f"{type_name}: {name} {episodes} episodes, {data.shape[0]} transitions")
+        data = play_shard(make_env, policy, config, k)
+        write_shard(folder, config, k, data, time.perf_counter() - started)
+        log(f"{type_name}: shard {k} {episodes} episodes, {data.shape[0]} transitions")
     return folder
+
+
+def shard_episodes(config: CollectConfig, k: int) -> int:
+    """Episodes of shard ``k`` (the last one may be short)."""
+    return min(config.shard_episodes, config.episodes - k * config.shard_episodes)
+
+
+def missing_shards(folder: str | Path, config: CollectConfig) -> list[tuple[int, int]]:
+    """``(k, episodes)`` of the shards of ``folder`` not yet written (ValueError when the folder
+    holds data collected with other settings)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    done = _read_progress(folder, config)["shards"]
+    n_shards = -(-config.episodes // config.shard_episodes)
+    return [(k, shard_episodes(config, k)) for k in range(n_shards) if _name(k) not in done]
+
+
+def play_shard(
+    make_env: Callable[[int, int], EnvBase], policy: Policy, config: CollectConfig, k: int
+) -> TensorDict:
+    """Shard ``k``'s transitions: its episodes played from seed ``config.seed + k`` in fresh
+    environments (the same data wherever and whenever it is played)."""
+    return _play_shard(
+        make_env,
+        policy,
+        shard_episodes(config, k),
+        config,
+        config.seed + k,
+        k * config.shard_episodes,
+    )
+
+
+def write_shard(
+    folder: str | Path, config: CollectConfig, k: int, data: TensorDict, seconds: float = 0.0
+) -> None:
+    """Shard ``k`` into ``folder`` atomically (a temporary folder renamed), then progress.json."""
+    folder = Path(folder)
+    name = _name(k)
+    tmp = folder / f".{name}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    data.memmap_(prefix=str(tmp))
+    # a shard renamed by a run killed before it updated progress.json is not counted: replace it
+    shutil.rmtree(folder / name, ignore_errors=True)
+    os.replace(tmp, folder / name)
+    progress = _read_progress(folder, config)
+    progress["shards"][name] = {
+        "episodes": shard_episodes(config, k),
+        "transitions": data.shape[0],
+        "seconds": round(seconds, 2),
+    }
+    _write_json(folder / "progress.json", progress)
+
+
+def _name(k: int) -> str:
+    return f"shard_{k:05d}"
 
 
 def _read_progress(folder: Path, config: CollectConfig) -> dict:

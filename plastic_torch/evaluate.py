@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
+from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
 from plastic_torch.library import PolicyLibrary
@@ -26,9 +27,13 @@ from plastic_torch.q_function import masked_max
 from plastic_torch.selectors import COMBINED, Selector
 from plastic_torch.train import model_inputs
 
-__all__ = ["EvalResult", "run_trials", "two_proportion_test"]
+__all__ = ["Act", "EvalResult", "library_actor", "run_trials", "two_proportion_test"]
 
 GOAL = 1  # HFO's status code of a goal
+
+#: ``act(choice [H], td [H]) -> actions [H]``: the actions of the deciding trials, given the entry
+#: (or actor) index each one's selector chose.
+Act = Callable[[torch.Tensor, TensorDictBase], torch.Tensor]
 
 
 @dataclass
@@ -50,15 +55,21 @@ class EvalResult:
         return (p * (1 - p) / self.scored.shape[0]).sqrt()
 
 
-def _greedy(library: PolicyLibrary, choice: torch.Tensor, td) -> torch.Tensor:
-    """Greedy legal actions ``[H]`` with each row's chosen entry (``COMBINED``: the combined)."""
-    obs, mask = td.get("observation"), td.get("action_mask")
-    q = torch.zeros(mask.shape)
-    for entry in choice.unique().tolist():
-        rows = (choice == entry).nonzero().squeeze(1)
-        module = library.combined.q if entry == COMBINED else library[library.names[entry]].q
-        q[rows] = module.q_values(obs[rows])
-    return masked_max(q, mask)[1]
+def library_actor(library: PolicyLibrary) -> Act:
+    """Greedy legal actions with each row's chosen entry of ``library`` (``COMBINED``: its
+    combined policy)."""
+
+    @torch.no_grad()
+    def act(choice: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
+        obs, mask = td.get("observation"), td.get("action_mask")
+        q = torch.zeros(mask.shape)
+        for entry in choice.unique().tolist():
+            rows = (choice == entry).nonzero().squeeze(1)
+            module = library.combined.q if entry == COMBINED else library[library.names[entry]].q
+            q[rows] = module.q_values(obs[rows])
+        return masked_max(q, mask)[1]
+
+    return act
 
 
 def two_proportion_test(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
@@ -77,22 +88,41 @@ def two_proportion_test(k1: int, n1: int, k2: int, n2: int) -> tuple[float, floa
 
 def run_trials(
     make_env: Callable[[int, int, torch.Tensor], EnvBase],
-    library: PolicyLibrary,
+    library: PolicyLibrary | None,
     selector: Selector,
     true_types: torch.Tensor,
     episodes: int,
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
+    act: Act | None = None,
+    allowed: torch.Tensor | None = None,
 ) -> EvalResult:
-    """Play ``episodes`` episodes of each of the trials (types ``true_types`` [N], indices into
-    the environment's teammate list, the same order as the library's entries)."""
+    """Play ``episodes`` episodes of each of the trials.
+
+    Args:
+        make_env: ``(seed, num_envs, types [N]) -> env``.
+        library: the policies and teammate models (None when ``act`` is given and the selector
+            needs no likelihoods).
+        selector: picks an entry per trial; told likelihoods and goals.
+        true_types: ``[N]`` indices into the environment's teammate list (the library's entry
+            order when the types are the library's; other types for held-out evaluations).
+        episodes: per trial.
+        act: maps the selector's choices to actions (default: greedy with the library's entry).
+        allowed: ``[N, E]`` the entries each trial's library holds (None: all).
+    """
     n = true_types.shape[0]
+    if act is None:
+        if library is None:
+            raise ValueError("run_trials needs a library or an act function")
+        act = library_actor(library)
+    if selector.needs_likelihoods and library is None:
+        raise ValueError(f"selector {selector.name!r} needs the library's teammate models")
     env = make_env(seed, n, true_types)
-    selector.start_trials(true_types.clone())
+    selector.start_trials(true_types.clone(), allowed)
     scored = torch.zeros(n, episodes, dtype=torch.bool)
     played = torch.zeros(n, dtype=torch.long)
-    beliefs = [] if hasattr(selector, "belief") or selector.needs_likelihoods else None
-    belief_log = torch.zeros(n, episodes, len(library)) if beliefs is not None else None
+    tracks_belief = hasattr(selector, "belief") or selector.needs_likelihoods
+    belief_log = torch.zeros(n, episodes, selector.num_entries) if tracks_belief else None
     td = env.reset()
     action = torch.zeros(n, dtype=torch.long)
     while bool((played < episodes).any()):
@@ -100,7 +130,7 @@ def run_trials(
         deciding = td.get("decision").reshape(-1).nonzero().squeeze(1)
         if deciding.numel() > 0:
             action = action.clone()
-            action[deciding] = _greedy(library, selector.choose()[deciding], td[deciding])
+            action[deciding] = act(selector.choose()[deciding], td[deciding])
         out = env.step(td.set("action", action))["next"]
         decision = out.get("decision").reshape(-1) & (played < episodes)
         if selector.needs_likelihoods and bool(decision.any()):

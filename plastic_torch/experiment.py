@@ -8,6 +8,7 @@
 [fqi]        # plastic_torch.fqi.FQIConfig
 [model]      # plastic_torch.teammate_model.TeammateModelConfig
 [train]      # TrainSettings: the combined policy's data
+[workers]    # plastic_torch.workers.WorkerSettings: local or Ray workers for collect / evaluate
 ```
 
 Every table is optional (defaults apply); an unknown table or key is an error naming it and the
@@ -28,6 +29,7 @@ from plastic_torch.config_overrides import apply_overrides
 from plastic_torch.fqi import FQIConfig
 from plastic_torch.q_function import QConfig
 from plastic_torch.teammate_model import TeammateModelConfig
+from plastic_torch.workers import WorkerSettings
 
 __all__ = ["EnvSettings", "ExperimentConfig", "TrainSettings", "load_experiment"]
 
@@ -71,6 +73,7 @@ class ExperimentConfig:
     fqi: FQIConfig = field(default_factory=FQIConfig)
     model: TeammateModelConfig = field(default_factory=TeammateModelConfig)
     train: TrainSettings = field(default_factory=TrainSettings)
+    workers: WorkerSettings = field(default_factory=WorkerSettings)
 
     @property
     def preset(self) -> str:
@@ -80,7 +83,7 @@ class ExperimentConfig:
         return dataclasses.asdict(self)
 
 
-_TABLES = {"hfo", "env", "collect", "q", "fqi", "model", "train"}
+_TABLES = {"hfo", "env", "collect", "q", "fqi", "model", "train", "workers"}
 _TOP = {"name", "seed"}
 
 
@@ -131,4 +134,5 @@ def load_experiment(
         fqi=_strict(FQIConfig, dict(fqi), "fqi") if fqi else FQIConfig(),
         model=_strict(TeammateModelConfig, dict(doc.get("model", {})), "model"),
         train=_strict(TrainSettings, dict(doc.get("train", {})), "train"),
+        workers=_strict(WorkerSettings, dict(doc.get("workers", {})), "workers"),
     )

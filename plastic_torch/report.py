@@ -28,8 +28,11 @@ PAPER = {
 }
 
 
-def write_report(results: list[EvalResult], out: str | Path, preset: str, meta: dict) -> Path:
-    """All outputs of an evaluation into ``out``; returns the folder."""
+def write_report(
+    results: list[EvalResult], out: str | Path, preset: str | None, meta: dict
+) -> Path:
+    """All outputs of an evaluation into ``out``; returns the folder. ``preset`` names the
+    paper's numbers and figure to set beside ours (None: none, e.g. held-out evaluations)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     by_name = {r.method: r for r in results}
@@ -74,10 +77,16 @@ def write_report(results: list[EvalResult], out: str | Path, preset: str, meta: 
     }
     (out / "results.json").write_text(json.dumps(summary, indent=1))
     (out / "table.md").write_text(_table(results, tests, preset, meta))
-    _figure(results, out / "fraction_scored.png", preset)
+    _figure(results, out / "fraction_scored.png", preset, meta)
     if "plastic" in by_name and by_name["plastic"].beliefs is not None:
         _beliefs(by_name["plastic"], out / "beliefs.png")
     return out
+
+
+def _title(preset: str | None, meta: dict) -> str:
+    if preset is None:
+        return f"held out ({meta.get('held_out', 'other types')})"
+    return f"preset `{preset}`"
 
 
 def _table(results, tests, preset, meta) -> str:
@@ -89,7 +98,7 @@ def _table(results, tests, preset, meta) -> str:
         + " | mean | PLASTIC better at p<0.01 |"
     )
     lines = [
-        f"# Evaluation: preset `{preset}`",
+        f"# Evaluation: {_title(preset, meta)}",
         "",
         f"{meta.get('trials')} trials x {episodes} episodes, seed {meta.get('seed')}; "
         "fraction of trials that scored (± standard error).",
@@ -122,7 +131,7 @@ def results_by(results, name):
     return next(r for r in results if r.method == name)
 
 
-def _figure(results, path: Path, preset: str) -> None:
+def _figure(results, path: Path, preset: str | None, meta: dict) -> None:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6, 4), dpi=100)
@@ -140,7 +149,10 @@ def _figure(results, path: Path, preset: str) -> None:
         )
     ax.set_xlabel("Episode")
     ax.set_ylabel("Fraction scored")
-    ax.set_title(f"{preset} HFO (as the paper's Figure {'3' if preset == 'limited' else '4'})")
+    if preset is None:
+        ax.set_title(f"{_title(preset, meta)}, {meta.get('experiment', '')}")
+    else:
+        ax.set_title(f"{preset} HFO (as the paper's Figure {'3' if preset == 'limited' else '4'})")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -3,7 +3,8 @@
 Every selector answers, for N trials at once, "which library entry acts now?" and learns from
 what it is told:
 
-* :meth:`Selector.start_trials` -- N new trials with their (hidden) true types;
+* :meth:`Selector.start_trials` -- N new trials with their (hidden) true types, and optionally
+  which entries each trial may use (``allowed`` [N, E]; e.g. a leave-one-type-out library);
 * :meth:`Selector.choose` -- ``[N]`` entry indices (``COMBINED`` = the combined policy);
 * :meth:`Selector.observe` -- after a decision: the ``[N, E]`` likelihoods of the observed
   teammate moves under each entry's model, for the trials in a ``[N]`` mask;
@@ -27,12 +28,14 @@ __all__ = [
     "SELECTORS",
     "BanditSelector",
     "CorrectSelector",
+    "FixedSelector",
     "PlasticSelector",
     "RandomSelector",
     "Selector",
     "belief_update",
     "make_selector",
     "register_selector",
+    "uniform_allowed",
 ]
 
 COMBINED = -1  # the index that means "the combined policy"
@@ -73,6 +76,14 @@ def belief_update(belief: torch.Tensor, likelihood: torch.Tensor, eta: float) ->
     return belief / belief.sum(dim=-1, keepdim=True).clamp_min(1e-30)
 
 
+def uniform_allowed(allowed: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """One entry per row drawn uniformly among the row's allowed ones: ``[N, E]`` -> ``[N]``."""
+    n, e = allowed.shape
+    if bool(allowed.all()):
+        return torch.randint(0, e, (n,), generator=generator)
+    return torch.multinomial(allowed.float(), 1, generator=generator).squeeze(1)
+
+
 class Selector:
     """Base class: subclasses override what they need (defaults learn nothing)."""
 
@@ -83,9 +94,22 @@ class Selector:
         self.episodes = episodes
         self.generator = torch.Generator().manual_seed(_stream(seed, type(self).name))
 
-    def start_trials(self, true_types: torch.Tensor) -> None:
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        """New trials: ``true_types`` [N]; ``allowed`` [N, E] bool, the entries each trial's
+        library holds (None: all of them)."""
         self.true_types = true_types.long()
+        n = self.true_types.shape[0]
         self.episode = torch.zeros_like(self.true_types)  # [N] episodes each trial has played
+        if allowed is None:
+            allowed = torch.ones(n, self.num_entries, dtype=torch.bool)
+        if allowed.shape != (n, self.num_entries):
+            raise ValueError(
+                f"allowed has shape {tuple(allowed.shape)}; expected [{n}, {self.num_entries}] "
+                f"(trials x library entries)"
+            )
+        if not bool(allowed.any(dim=1).all()):
+            raise ValueError("allowed leaves some trial with an empty library")
+        self.allowed = allowed.bool()
 
     def choose(self) -> torch.Tensor:  # [N]
         raise NotImplementedError
@@ -105,15 +129,42 @@ class Selector:
 
 @register_selector("correct")
 class CorrectSelector(Selector):
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        super().start_trials(true_types, allowed)
+        if bool((self.true_types < 0).any() | (self.true_types >= self.num_entries).any()):
+            raise ValueError("correct: a true type is not an entry of the library")
+        if not bool(self.allowed.gather(1, self.true_types[:, None]).all()):
+            raise ValueError("correct: a trial's true type is not in its (allowed) library")
+
     def choose(self) -> torch.Tensor:
         return self.true_types.clone()
 
 
+class FixedSelector(Selector):
+    """Each trial acts with a given entry throughout (``pick`` [N]; ``COMBINED`` allowed): the
+    cross-play matrix's rows. Not registered: it needs the picks."""
+
+    name = "fixed"
+
+    def __init__(self, pick: torch.Tensor, episodes: int, num_entries: int | None = None):
+        num_entries = int(pick.max()) + 1 if num_entries is None else num_entries
+        super().__init__(max(num_entries, 1), episodes)
+        self.pick = pick.long()
+
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        super().start_trials(true_types, allowed)
+        if self.pick.shape != self.true_types.shape:
+            raise ValueError(f"{self.pick.shape[0]} picks for {self.true_types.shape[0]} trials")
+
+    def choose(self) -> torch.Tensor:
+        return self.pick.clone()
+
+
 @register_selector("random")
 class RandomSelector(Selector):
-    def start_trials(self, true_types: torch.Tensor) -> None:
-        super().start_trials(true_types)
-        self.pick = torch.randint(0, self.num_entries, true_types.shape, generator=self.generator)
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        super().start_trials(true_types, allowed)
+        self.pick = uniform_allowed(self.allowed, self.generator)
 
     def choose(self) -> torch.Tensor:
         return self.pick.clone()
@@ -134,8 +185,8 @@ class BanditSelector(Selector):
         super().__init__(num_entries, episodes, seed)
         self.epsilon = epsilon
 
-    def start_trials(self, true_types: torch.Tensor) -> None:
-        super().start_trials(true_types)
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        super().start_trials(true_types, allowed)
         n = true_types.shape[0]
         self.counts = torch.zeros(n, self.num_entries)
         self.values = torch.zeros(n, self.num_entries)
@@ -150,9 +201,9 @@ class BanditSelector(Selector):
         # untried arms first (ties broken at random), then the best mean
         noise = torch.rand(n, self.num_entries, generator=self.generator) * 1e-6
         score = torch.where(self.counts > 0, self.values, torch.full_like(self.values, 2.0)) + noise
-        greedy = score.argmax(dim=1)
+        greedy = score.masked_fill(~self.allowed, -torch.inf).argmax(dim=1)
         explore = torch.rand(n, generator=self.generator) < self.current_epsilon()
-        random = torch.randint(0, self.num_entries, (n,), generator=self.generator)
+        random = uniform_allowed(self.allowed, self.generator)
         pick = torch.where(explore, random, greedy)
         self.pick = pick if mask is None else torch.where(mask, pick, self.pick)
 
@@ -197,9 +248,16 @@ class PlasticSelector(Selector):
     def needs_likelihoods(self) -> bool:
         return True
 
-    def start_trials(self, true_types: torch.Tensor) -> None:
-        super().start_trials(true_types)
-        self.belief = self.prior.expand(true_types.shape[0], -1).clone()  # [N, E]
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        super().start_trials(true_types, allowed)
+        n = self.true_types.shape[0]
+        if bool(self.allowed.all()):
+            self.belief = self.prior.expand(n, -1).clone()  # [N, E]
+            return
+        belief = self.prior * self.allowed  # no belief in the entries a trial's library lacks
+        if not bool((belief.sum(dim=1) > 0).all()):
+            raise ValueError("the prior puts no mass on some trial's allowed entries")
+        self.belief = belief / belief.sum(dim=1, keepdim=True)
 
     def choose(self) -> torch.Tensor:
         return self.belief.argmax(dim=1)

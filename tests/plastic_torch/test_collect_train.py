@@ -17,6 +17,7 @@ from envs.hfo.env import make_env
 from envs.hfo.policies import RandomLegalPolicy
 from plastic_torch.collect import CollectConfig, collect_type, load_transitions
 from plastic_torch.library import LibraryError, PolicyLibrary
+from tests.plastic_torch.tiny_experiment import tiny_config
 
 REPO = Path(__file__).parents[2]
 
@@ -51,26 +52,7 @@ def test_collect_refuses_a_folder_with_other_settings(tmp_path):
         )
 
 
-SMOKE = """
-name = "t"
-[hfo]
-preset = "limited"
-[env]
-teammates = ["formation", "soloist"]
-[collect]
-episodes = 200
-num_envs = 32
-shard_episodes = 50
-frames_per_batch = 8
-[q.tile_coding]
-table_size = 16384
-num_tilings = 4
-[fqi]
-iterations = 3
-progress = false
-[model]
-capacity = 5000
-"""
+SMOKE = tiny_config("t", episodes=200, shard_episodes=50, capacity=5000)
 
 
 def _plastic(args, cwd):
@@ -121,9 +103,20 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert q.shape == (2, 16, 11) and torch.isfinite(q).all()
     # tensorboard run with the config as text
     assert list((tmp_path / "runs").glob("t__0__*_train/events.out.tfevents*"))
-    # the paper's protocol on it: every method, the report files
+    # reproduce resumes: collection and training are done, so it evaluates and cross-plays
     proc = _plastic(
-        ["evaluate", "--config", "exp.toml", "--trials", "12", "--episodes", "3"], tmp_path
+        [
+            "reproduce",
+            "--config",
+            "exp.toml",
+            "--trials",
+            "12",
+            "--episodes",
+            "3",
+            "--cross-play-episodes",
+            "10",
+        ],
+        tmp_path,
     )
     assert proc.wait(timeout=600) == 0, proc.stderr.read()
     results = tmp_path / "runs" / "t__0" / "results"
@@ -132,5 +125,46 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert set(summary["fraction"]) == methods
     assert all(len(v) == 3 and all(0 <= x <= 1 for x in v) for v in summary["fraction"].values())
     assert set(summary["p_values_plastic_vs"]) == methods - {"plastic"}
-    for name in ("table.md", "results.csv", "fraction_scored.png", "beliefs.png"):
+    for name in ("table.md", "results.csv", "fraction_scored.png", "beliefs.png", "crossplay.png"):
         assert (results / name).stat().st_size > 0
+    # the table shows results.json's numbers
+    table = (results / "table.md").read_text()
+    for method, fraction in summary["fraction"].items():
+        se = summary["stderr"][method]
+        row = next(line for line in table.splitlines() if line.startswith(f"| {method} |"))
+        assert f"{fraction[0]:.3f} ± {se[0]:.3f}" in row
+        assert f"| {sum(fraction) / 3:.3f} |" in row
+    cross = json.loads((results / "crossplay.json").read_text())
+    assert cross["rows"] == ["formation", "soloist", "combined", "random", "heuristic"]
+    assert cross["columns"] == ["formation", "soloist"] and cross["episodes"][0] == [10, 10]
+    cross_table = (results / "crossplay.md").read_text()
+    assert f"{cross['fraction'][2][1]:.3f} ± {cross['stderr'][2][1]:.3f}" in cross_table
+    # held-out types: sampled styles, and leave-one-type-out libraries
+    proc = _plastic(
+        [
+            "heldout",
+            "--config",
+            "exp.toml",
+            "--trials",
+            "8",
+            "--episodes",
+            "2",
+            "--heldout-types",
+            "3",
+        ],
+        tmp_path,
+    )
+    assert proc.wait(timeout=600) == 0, proc.stderr.read()
+    for setting in ("heldout_sampled", "heldout_leave_one_out"):
+        held = json.loads((results / setting / "results.json").read_text())
+        assert set(held["fraction"]) == {"plastic", "combined", "bandit", "random"}
+        assert held["meta"]["held_out"] == setting.removeprefix("heldout_")
+    sampled = json.loads((results / "heldout_sampled" / "results.json").read_text())
+    held_styles = sampled["meta"]["styles"]
+    assert len(held_styles) == 3 and all("shoot_range" in s for s in held_styles)
+    loo = PolicyLibrary.load(tmp_path / "runs" / "t__0" / "library_loo")
+    assert loo.names == ["formation", "soloist"]
+    assert [e.info["transitions"] for e in loo.entries.values()] == [
+        library["soloist"].info["transitions"],
+        library["formation"].info["transitions"],
+    ]

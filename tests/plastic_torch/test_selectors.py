@@ -8,6 +8,7 @@ import torch
 from plastic_torch.selectors import (
     COMBINED,
     SELECTORS,
+    FixedSelector,
     Selector,
     belief_update,
     make_selector,
@@ -108,3 +109,47 @@ def test_users_register_their_own_selector():
         SELECTORS.pop("always_first_test")
     with pytest.raises(ValueError, match="plastic"):
         make_selector("thompson_nope", 5, 3)
+
+
+def test_a_trial_never_uses_an_entry_its_library_lacks():
+    # leave-one-type-out: trial i's library lacks entry true_types[i]
+    types = torch.arange(300) % 4
+    allowed = torch.ones(300, 4, dtype=torch.bool)
+    allowed[torch.arange(300), types] = False
+    random = make_selector("random", 4, 10, seed=0)
+    random.start_trials(types, allowed)
+    pick = random.choose()
+    assert not (pick == types).any()
+    counts = torch.bincount(pick[types == 0], minlength=4)  # uniform over entries 1..3
+    assert counts[0] == 0 and counts[1:].min() > 15
+    plastic = make_selector("plastic", 4, 10)
+    plastic.start_trials(types, allowed)
+    assert torch.allclose(plastic.belief.sum(dim=1), torch.ones(300))
+    assert torch.allclose(plastic.belief[allowed], torch.tensor(1 / 3))
+    assert (plastic.belief[~allowed] == 0).all()
+    p = torch.zeros(300, 4)
+    p[torch.arange(300), types] = 1.0  # the missing entry's model would predict perfectly
+    for _ in range(50):
+        plastic.observe(p, torch.ones(300, dtype=torch.bool))
+    assert not (plastic.choose() == types).any()
+    bandit = make_selector("bandit", 4, 20, seed=0)
+    bandit.start_trials(types, allowed)
+    for _ in range(19):
+        assert not (bandit.choose() == types).any()
+        bandit.end_episode(torch.rand(300) < 0.5)
+    with pytest.raises(ValueError, match="not in its"):
+        make_selector("correct", 4, 10).start_trials(types, allowed)
+    with pytest.raises(ValueError, match="empty library"):
+        make_selector("random", 4, 10).start_trials(types, torch.zeros(300, 4, dtype=torch.bool))
+    with pytest.raises(ValueError, match="shape"):
+        make_selector("random", 4, 10).start_trials(types, allowed[:, :3])
+
+
+def test_fixed_selector_keeps_its_picks():
+    pick = torch.tensor([2, 0, COMBINED])
+    fixed = FixedSelector(pick, episodes=5, num_entries=3)
+    fixed.start_trials(torch.tensor([1, 1, 1]))
+    fixed.end_episode(torch.tensor([True, False, True]))
+    assert torch.equal(fixed.choose(), pick)
+    with pytest.raises(ValueError, match="picks"):
+        fixed.start_trials(torch.tensor([1, 1]))

@@ -1,0 +1,214 @@
+"""The cross-play matrix: each policy (row) playing with each teammate type (column).
+
+A cell is the fraction of ``episodes`` episodes that scored when the ad hoc agent acts with the
+row's policy and its teammates are of the column's type. The rows are the library's per-type
+policies (row i trained with type i), optionally the combined policy, and any reference agents
+(random legal actions, a heuristic); the columns are the environment's teammate types. Every cell
+runs in one batch of environments: ``slots`` environment slots per cell, each playing
+``ceil(episodes / slots)`` consecutive episodes with a fixed policy and type.
+
+What it tells: PLASTIC can only gain over the combined policy if the diagonal dominates its
+column -- if knowing the type and using its policy beats the other policies with that type.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+
+from plastic_torch.evaluate import run_trials
+from plastic_torch.selectors import FixedSelector
+
+__all__ = ["CrossPlayResult", "cross_play", "write_cross_play"]
+
+#: ``actor(td [H]) -> actions [H]`` for the deciding episodes.
+Actor = Callable[[TensorDictBase], torch.Tensor]
+
+
+@dataclass
+class CrossPlayResult:
+    """Goals and episodes per (policy, teammate type) cell."""
+
+    rows: list[str]  # the policies
+    columns: list[str]  # the teammate types
+    goals: torch.Tensor  # [R, C] episodes that scored
+    episodes: torch.Tensor  # [R, C] episodes played
+
+    @property
+    def fraction(self) -> torch.Tensor:  # [R, C]
+        return self.goals.double() / self.episodes.double()
+
+    @property
+    def stderr(self) -> torch.Tensor:  # [R, C]
+        p = self.fraction
+        return (p * (1 - p) / self.episodes.double()).sqrt()
+
+    def diagonal_wins(self) -> dict[str, bool]:
+        """Per column that has a row of the same name: is that row the column's best policy
+        among the per-type policies (the rows named like a column)?"""
+        typed = [r for r in self.rows if r in self.columns]
+        wins = {}
+        for j, column in enumerate(self.columns):
+            if column not in typed:
+                continue
+            scores = {r: float(self.fraction[self.rows.index(r), j]) for r in typed}
+            wins[column] = max(scores, key=scores.get) == column
+        return wins
+
+    def beats(self, row: str, other: str) -> dict[str, bool]:
+        """Per column: does policy ``row`` (the column's own policy when ``row`` is "own")
+        score more often than ``other`` by more than two standard errors of the difference?"""
+        out = {}
+        j_other = self.rows.index(other)
+        for j, column in enumerate(self.columns):
+            name = column if row == "own" else row
+            if name not in self.rows:
+                continue
+            i = self.rows.index(name)
+            gap = self.fraction[i, j] - self.fraction[j_other, j]
+            se = math.sqrt(float(self.stderr[i, j] ** 2 + self.stderr[j_other, j] ** 2))
+            out[column] = bool(gap > 2 * se)
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "rows": self.rows,
+            "columns": self.columns,
+            "goals": self.goals.tolist(),
+            "episodes": self.episodes.tolist(),
+            "fraction": self.fraction.tolist(),
+            "stderr": self.stderr.tolist(),
+            "diagonal_best_in_column": self.diagonal_wins(),
+        }
+
+
+def cross_play(
+    make_env: Callable[[int, int, torch.Tensor], EnvBase],
+    actors: dict[str, Actor],
+    columns: list[str],
+    episodes: int = 1000,
+    slots: int = 125,
+    seed: int = 0,
+) -> CrossPlayResult:
+    """Every actor with every teammate type, ``episodes`` episodes per cell, all cells in one
+    batch: ``slots`` slots per cell (or the largest divisor of ``episodes`` below it, so that the
+    count is exact, unless that is under a quarter of ``slots``: then rounded up).
+
+    Args:
+        make_env: ``(seed, num_envs, types [N]) -> env`` whose teammate list is ``columns``.
+        actors: row name -> actor.
+        columns: the environment's teammate types, in its order.
+    """
+    if episodes < 1 or slots < 1:
+        raise ValueError(f"episodes = {episodes}, slots = {slots}: both must be >= 1")
+    slots = min(slots, episodes)
+    divisor = max(d for d in range(1, slots + 1) if episodes % d == 0)
+    if divisor * 4 >= slots:  # exactly ``episodes`` per cell unless that needs far fewer slots
+        slots = divisor
+    per_slot = math.ceil(episodes / slots)
+    rows, act_by_row = list(actors), list(actors.values())
+    r, c = len(rows), len(columns)
+    row_of = torch.arange(r).repeat_interleave(c * slots)  # [N] slot -> row
+    column_of = torch.arange(c).repeat_interleave(slots).repeat(r)  # [N] slot -> column
+
+    def act(choice: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
+        action = torch.zeros(choice.shape[0], dtype=torch.long)
+        for i in choice.unique().tolist():
+            at = (choice == i).nonzero().squeeze(1)
+            action[at] = act_by_row[i](td[at])
+        return action
+
+    selector = FixedSelector(row_of, per_slot, num_entries=r)
+    result = run_trials(make_env, None, selector, column_of, per_slot, seed=seed, act=act)
+    scored = result.scored.reshape(r, c, slots * per_slot)  # [R, C, episodes per cell]
+    played = torch.full((r, c), slots * per_slot)
+    return CrossPlayResult(rows, columns, scored.sum(dim=2), played)
+
+
+def write_cross_play(result: CrossPlayResult, out: str | Path, meta: dict) -> dict[str, Path]:
+    """``crossplay.json``, ``crossplay.md`` (the table with standard errors) and
+    ``crossplay.png`` (the heatmap) into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "json": out / "crossplay.json",
+        "table": out / "crossplay.md",
+        "heatmap": out / "crossplay.png",
+    }
+    paths["json"].write_text(json.dumps({"meta": meta, **result.to_dict()}, indent=1))
+    paths["table"].write_text(_table(result, meta))
+    _heatmap(result, paths["heatmap"])
+    return paths
+
+
+def _table(result: CrossPlayResult, meta: dict) -> str:
+    f, se = result.fraction, result.stderr
+    lines = [
+        "# Cross-play: policy (row) with teammate type (column)",
+        "",
+        f"Fraction of {int(result.episodes[0, 0])} episodes per cell that scored (± standard "
+        f"error), seed {meta.get('seed')}. **Bold**: the best per-type policy in its column.",
+        "",
+        "| policy | " + " | ".join(result.columns) + " |",
+        "|---" * (len(result.columns) + 1) + "|",
+    ]
+    typed = [i for i, r in enumerate(result.rows) if r in result.columns]
+    best = {j: max(typed, key=lambda i, j=j: float(f[i, j])) for j in range(len(result.columns))}
+    for i, row in enumerate(result.rows):
+        cells = []
+        for j in range(len(result.columns)):
+            text = f"{f[i, j]:.3f} ± {se[i, j]:.3f}"
+            cells.append(f"**{text}**" if typed and best[j] == i else text)
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    wins = result.diagonal_wins()
+    lines += [
+        "",
+        f"- The type's own policy is the best per-type policy in its column for "
+        f"{sum(wins.values())} of {len(wins)} types"
+        + (f": {', '.join(k for k, v in wins.items() if v)}." if any(wins.values()) else "."),
+    ]
+    for reference in ("random", "heuristic", "combined"):
+        if reference in result.rows:
+            beats = result.beats("own", reference)
+            lines.append(
+                f"- The type's own policy beats `{reference}` by more than 2 standard errors "
+                f"with {sum(beats.values())} of {len(beats)} types."
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _heatmap(result: CrossPlayResult, path: Path) -> None:
+    from matplotlib.figure import Figure
+
+    f = result.fraction.numpy()
+    fig = Figure(figsize=(1.1 * len(result.columns) + 2.5, 0.5 * len(result.rows) + 1.8), dpi=100)
+    ax = fig.add_subplot()
+    image = ax.imshow(f, cmap="viridis", aspect="auto")
+    ax.set_xticks(range(len(result.columns)), result.columns, rotation=30, ha="right")
+    ax.set_yticks(range(len(result.rows)), result.rows)
+    ax.set_xlabel("teammate type")
+    ax.set_ylabel("policy")
+    for i in range(f.shape[0]):
+        for j in range(f.shape[1]):
+            own = result.rows[i] == result.columns[j]
+            ax.text(
+                j,
+                i,
+                f"{f[i, j]:.2f}",
+                ha="center",
+                va="center",
+                fontsize=8,
+                fontweight="bold" if own else "normal",
+                color="black" if f[i, j] > 0.6 * f.max() else "white",
+            )
+    fig.colorbar(image, ax=ax, label="fraction scored")
+    ax.set_title(f"cross-play, {int(result.episodes[0, 0])} episodes per cell")
+    fig.tight_layout()
+    fig.savefig(path)

@@ -1,0 +1,136 @@
+"""Running independent pieces of work (collection shards, chunks of evaluation trials) on
+worker processes: in this process (``local``) or on a Ray cluster (``ray``).
+
+The experiment config's ``[workers]`` table picks the backend::
+
+    [workers]
+    backend = "ray"        # "local" (default): everything in this process
+    num_workers = 2        # Ray tasks in flight at once (and evaluation chunks per method)
+    address = "auto"       # an existing cluster ("auto", "ray://head:10001"); unset: a local Ray
+    torch_threads = 1      # torch threads per worker (unset: the cores / num_workers)
+    max_retries = 3        # re-runs of a task whose worker died
+
+Work is a list of items and a top-level function ``fn(item) -> result``; :meth:`Pool.run`
+yields ``(item, result)`` pairs as they finish, in any order. Ray retries a task whose worker
+process died (``max_retries``); results travel back through Ray's object store, so the workers
+need no shared file system, only the same code (``pip install -e .`` on every node, or a Ray
+``runtime_env``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["BACKENDS", "LocalPool", "Pool", "RayPool", "WorkerSettings", "make_pool"]
+
+BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class WorkerSettings:
+    """Where collection and evaluation run."""
+
+    backend: str = "local"
+    num_workers: int = 1
+    address: str | None = None
+    torch_threads: int | None = None
+    max_retries: int = 3
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"workers.backend = {self.backend!r}: must be one of {BACKENDS}")
+        if isinstance(self.num_workers, bool) or self.num_workers < 1:
+            raise ValueError(f"workers.num_workers = {self.num_workers}: must be >= 1")
+        if self.torch_threads is not None and self.torch_threads < 1:
+            raise ValueError(f"workers.torch_threads = {self.torch_threads}: must be >= 1")
+        if self.max_retries < 0:
+            raise ValueError(f"workers.max_retries = {self.max_retries}: must be >= 0")
+
+    @property
+    def threads(self) -> int:
+        """torch threads per worker."""
+        if self.torch_threads is not None:
+            return self.torch_threads
+        return max(1, (os.cpu_count() or 1) // self.num_workers)
+
+
+class Pool:
+    """Runs ``fn`` over items; subclasses decide where."""
+
+    num_workers = 1
+
+    def run(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Releases the workers."""
+
+    def __enter__(self) -> Pool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class LocalPool(Pool):
+    """In this process, one item after another."""
+
+    def run(self, fn, items):
+        for item in items:
+            yield item, fn(item)
+
+
+def _in_worker(fn: Callable[[Any], Any], item: Any, threads: int) -> Any:
+    import torch
+
+    torch.set_num_threads(threads)
+    return fn(item)
+
+
+class RayPool(Pool):
+    """Ray tasks of one CPU each, at most ``num_workers`` in flight; a task whose worker process
+    dies is retried up to ``max_retries`` times."""
+
+    def __init__(self, settings: WorkerSettings) -> None:
+        try:
+            import ray
+        except ImportError as err:  # pragma: no cover - depends on the install
+            raise ValueError(
+                "workers.backend = 'ray' needs Ray: pip install -e '.[ray]' (or 'ray>=2.9')"
+            ) from err
+        self.ray = ray
+        self.settings = settings
+        self.num_workers = settings.num_workers
+        self._started = False
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": True}
+            if settings.address is None:
+                kwargs["num_cpus"] = max(settings.num_workers, os.cpu_count() or 1)
+            else:
+                kwargs["address"] = settings.address
+            ray.init(**kwargs)
+            self._started = True
+        self._task = ray.remote(num_cpus=1, max_retries=settings.max_retries)(_in_worker)
+
+    def run(self, fn, items):
+        ray, pending, queue = self.ray, {}, list(items)
+        queue.reverse()
+        while queue or pending:
+            while queue and len(pending) < self.num_workers:
+                item = queue.pop()
+                pending[self._task.remote(fn, item, self.settings.threads)] = item
+            (ready,), _ = ray.wait(list(pending), num_returns=1)
+            item = pending.pop(ready)
+            yield item, ray.get(ready)
+
+    def close(self) -> None:
+        if self._started:
+            self.ray.shutdown()
+            self._started = False
+
+
+def make_pool(settings: WorkerSettings) -> Pool:
+    return RayPool(settings) if settings.backend == "ray" else LocalPool()

@@ -1,0 +1,81 @@
+"""The cross-play matrix: cell bookkeeping on a real env, its statistics on hand-made counts."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from envs.hfo.env import make_env
+from envs.hfo.policies import HeuristicPolicy, RandomLegalPolicy
+from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
+
+TYPES = ["formation", "long_ball"]
+
+
+def factory(seed, num_envs, types):
+    return make_env("limited", num_envs=num_envs, seed=seed, teammates=TYPES, teammate_types=types)
+
+
+def test_every_cell_plays_its_episodes_with_its_actor_and_type():
+    seen: dict[str, set[int]] = {"random": set(), "heuristic": set()}
+    random, heuristic = RandomLegalPolicy(0), HeuristicPolicy("paper", 1)
+
+    def recording(name, policy):
+        def actor(td):
+            seen[name].update(td.get("teammate_type").reshape(-1).tolist())
+            return policy(td).get("action")
+
+        return actor
+
+    actors = {
+        name: recording(name, p) for name, p in (("random", random), ("heuristic", heuristic))
+    }
+    result = cross_play(factory, actors, TYPES, episodes=60, slots=60, seed=0)
+    assert result.rows == ["random", "heuristic"] and result.columns == TYPES
+    assert torch.equal(result.episodes, torch.full((2, 2), 60))  # exactly the episodes asked
+    assert ((result.goals >= 0) & (result.goals <= 60)).all()
+    assert seen == {"random": {0, 1}, "heuristic": {0, 1}}  # each actor met each type
+    # formation's team scores far more than long_ball's (behaviour report: 0.66 vs 0.07)
+    assert result.goals[:, 0].sum() > result.goals[:, 1].sum()
+
+
+def test_episode_counts_round_up_only_without_a_near_divisor():
+    policy = RandomLegalPolicy(1)
+    actors = {"random": lambda td: policy(td).get("action")}
+    result = cross_play(factory, actors, TYPES, episodes=7, slots=20, seed=1)
+    assert torch.equal(result.episodes, torch.full((1, 2), 7))  # 7 slots of one episode
+    with pytest.raises(ValueError, match="episodes"):
+        cross_play(factory, actors, TYPES, episodes=0)
+
+
+def hand_made() -> CrossPlayResult:
+    goals = torch.tensor([[50, 10, 30], [20, 40, 35], [10, 10, 10], [30, 30, 60]])
+    return CrossPlayResult(
+        ["a", "b", "random", "c"], ["a", "b", "c"], goals, torch.full((4, 3), 100)
+    )
+
+
+def test_statistics_by_hand():
+    r = hand_made()
+    assert r.fraction[0, 0].item() == pytest.approx(0.5)
+    assert r.stderr[0, 0].item() == pytest.approx((0.25 / 100) ** 0.5)
+    assert r.diagonal_wins() == {"a": True, "b": True, "c": True}
+    # own vs random: a 0.5 vs 0.1 (gap 0.4 > 2 se); b 0.4 vs 0.1; c 0.6 vs 0.1
+    assert r.beats("own", "random") == {"a": True, "b": True, "c": True}
+    # b vs a in each column: 0.2 vs 0.5, 0.4 vs 0.1, 0.35 vs 0.3 (se of the gap ~0.066)
+    assert r.beats("b", "a") == {"a": False, "b": True, "c": False}
+    r.goals[1, 0] = 60  # b now beats a with a's own type
+    assert r.diagonal_wins()["a"] is False
+
+
+def test_written_files_agree_with_the_result(tmp_path):
+    r = hand_made()
+    paths = write_cross_play(r, tmp_path, {"seed": 3})
+    data = json.loads(paths["json"].read_text())
+    assert data["fraction"] == r.fraction.tolist() and data["meta"] == {"seed": 3}
+    table = paths["table"].read_text()
+    assert "| a | **0.500 ± 0.050** | 0.100 ± 0.030 |" in table
+    assert "best per-type policy in its column for 3 of 3 types" in table
+    assert paths["heatmap"].stat().st_size > 1000

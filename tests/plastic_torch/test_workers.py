@@ -1,0 +1,102 @@
+"""Workers: settings, the local pool, and Ray on this machine (2 worker processes)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import pytest
+import torch
+
+from plastic_torch.collect import load_transitions
+from plastic_torch.evaluate import two_proportion_test
+from plastic_torch.experiment import load_experiment
+from plastic_torch.workers import LocalPool, RayPool, WorkerSettings
+from tests.plastic_torch.tiny_experiment import tiny_config
+
+ray = pytest.importorskip("ray")
+
+CONFIG = tiny_config("w", episodes=120, shard_episodes=40, capacity=2000)
+
+
+def test_settings_name_the_bad_field():
+    with pytest.raises(ValueError, match="backend"):
+        WorkerSettings(backend="spark")
+    with pytest.raises(ValueError, match="num_workers"):
+        WorkerSettings(num_workers=0)
+    with pytest.raises(ValueError, match=r"\[workers\] unknown key"):
+        load_experiment(None, ["workers.nodes=3"])
+    exp = load_experiment(None, ["workers.backend='ray'", "workers.num_workers=2"])
+    assert exp.workers == WorkerSettings(backend="ray", num_workers=2)
+
+
+def test_local_pool_runs_every_item_in_order():
+    assert list(LocalPool().run(lambda x: x * x, [3, 1, 2])) == [(3, 9), (1, 1), (2, 4)]
+
+
+@pytest.fixture(scope="module")
+def ray_pool():
+    pool = RayPool(WorkerSettings(backend="ray", num_workers=2, torch_threads=1, max_retries=2))
+    yield pool
+    pool.close()
+
+
+def test_a_task_whose_worker_dies_is_run_again(ray_pool, tmp_path):
+    marker = str(tmp_path / "died")
+
+    def die_once_on_two(x):  # a nested function travels by value to the workers
+        if x == 2 and not os.path.exists(marker):
+            open(marker, "w").close()
+            os._exit(1)  # the worker process dies mid-task
+        return x * 10, os.getpid()
+
+    results = dict(ray_pool.run(die_once_on_two, range(6)))
+    assert os.path.exists(marker), "the worker should have died once"
+    assert {k: v[0] for k, v in results.items()} == {k: 10 * k for k in range(6)}
+    assert len({pid for _, pid in results.values()}) >= 2  # spread over several processes
+
+
+def _args(path, *overrides):
+    return argparse.Namespace(config=path, set=list(overrides), types=None)
+
+
+def test_ray_collection_writes_the_same_shards_as_local(ray_pool, tmp_path, monkeypatch):
+    from plastic_torch.stages import cmd_collect
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "w.toml").write_text(CONFIG)
+    cmd_collect(_args(tmp_path / "w.toml"))  # local, in this process
+    cmd_collect(_args(tmp_path / "w.toml", "name='w_ray'", "workers.backend='ray'"))
+    for teammate in ("formation", "soloist"):
+        local = load_transitions(tmp_path / "runs" / "w__0" / "data" / teammate)
+        remote = load_transitions(tmp_path / "runs" / "w_ray__0" / "data" / teammate)
+        assert torch.equal(local["episode"].unique(), torch.arange(120))
+        # a shard's data depends on its seed only, not on the worker or the order
+        assert (local == remote).all()
+
+
+@pytest.mark.slow
+def test_reproduce_locally_and_on_ray_gives_the_same_statistics(tmp_path, monkeypatch):
+    """The same config, local vs Ray with 2 workers: identical data and library (shards are
+    seeded), evaluation chunks seeded differently; each method's goal rate over all trials x
+    episodes must not differ at p < 0.001 (two-proportion test)."""
+    from plastic_torch.stages import cmd_reproduce
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "w.toml").write_text(CONFIG)
+    results = {}
+    for name, extra in (("local", []), ("ray", ["workers.backend='ray'", "workers.num_workers=2"])):
+        args = _args(tmp_path / "w.toml", f"name='{name}'", *extra)
+        args.trials, args.episodes, args.cross_play_episodes = 200, 3, 0
+        args.methods = "plastic,correct,random,combined,bandit"
+        cmd_reproduce(args)
+        import json
+
+        folder = tmp_path / "runs" / f"{name}__0" / "results" / "results.json"
+        results[name] = json.loads(folder.read_text())["fraction"]
+    n = 200 * 3
+    for method in results["local"]:
+        k1 = round(sum(results["local"][method]) * 200)
+        k2 = round(sum(results["ray"][method]) * 200)
+        _, p = two_proportion_test(k1, n, k2, n)
+        assert p > 1e-3, (method, k1, k2)
