@@ -5,6 +5,7 @@ Commands (each prints where its outputs went):
 * ``bench``  -- simulator throughput and memory, one JSON object of records;
 * ``render`` -- a PNG of a start state and an animated replay (GIF + HTML) of one episode;
 * ``behaviors`` -- the behaviour report of the teammate zoo (a markdown table);
+* ``soak``   -- a long all-scripted run checked every cycle for NaN, bounds and memory growth;
 * ``sanity`` -- scoring rates of random and heuristic ad hoc agents, Down One, scripted teams;
 * ``collect`` / ``train`` / ``evaluate`` / ``crossplay`` / ``heldout`` / ``reproduce`` -- the
   experiment stages (``plastic_torch.stages``);
@@ -26,6 +27,7 @@ from pathlib import Path
 from plastic_torch.config_overrides import apply_overrides
 from plastic_torch.stages import (
     RUNS,
+    cmd_capacity,
     cmd_collect,
     cmd_crossplay,
     cmd_evaluate,
@@ -144,7 +146,7 @@ def cmd_sanity(args: argparse.Namespace) -> None:
 def cmd_demo(args: argparse.Namespace) -> None:
     """The smoke budget of the limited preset end to end, then a replay per teammate type."""
     started = time.perf_counter()
-    print("== plastic demo: collect -> train -> evaluate on configs/smoke.toml (a tiny budget) ==")
+    print("== plastic demo: collect -> train -> evaluate -> cross-play, configs/smoke.toml ==")
     args.config, args.set, args.types = Path("configs/smoke.toml"), [], None
     args.trials, args.episodes, args.cross_play_episodes = 100, 5, 100
     args.methods = "plastic,correct,random,combined,bandit,down_one"
@@ -153,8 +155,28 @@ def cmd_demo(args: argparse.Namespace) -> None:
     args.out, args.teammate, args.gif = RUNS / "demo", "all", False
     cmd_render(args)
     print(f"\ndone in {time.perf_counter() - started:.0f} s")
-    print(f"table:  {out / 'table.md'}\nfigure: {out / 'fraction_scored.png'}")
-    print(f"replays: {RUNS / 'demo'}/<type>.html")
+    print(f"table:      {out / 'table.md'}\nfigure:     {out / 'fraction_scored.png'}")
+    print(f"cross-play: {out / 'crossplay.md'}, {out / 'crossplay.png'}")
+    print(f"replays:    {RUNS / 'demo'}/<type>.html")
+
+
+def cmd_soak(args: argparse.Namespace) -> dict:
+    from tqdm import tqdm
+
+    from envs.hfo.soak import soak
+
+    config = _hfo_config(args)
+    with tqdm(total=args.episodes, unit="ep", disable=None, mininterval=5) as bar:
+        record = soak(
+            config, args.episodes, args.num_envs, args.seed, args.device, progress=bar.update
+        )
+    text = json.dumps(record, indent=1)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+        print(f"wrote {args.out}", file=sys.stderr)
+    return record
 
 
 def _add_eval_args(parser: argparse.ArgumentParser) -> None:
@@ -170,6 +192,11 @@ def _add_eval_args(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=1000,
         help="episodes per cell of the cross-play matrix (reproduce: 0 skips it)",
+    )
+    parser.add_argument(
+        "--results",
+        default="results",
+        help="output folder inside runs/<name>__<seed>/ (another name keeps earlier results)",
     )
 
 
@@ -213,6 +240,15 @@ def build_parser() -> argparse.ArgumentParser:
     sanity.add_argument("--out", type=Path, default=None)
     sanity.set_defaults(func=cmd_sanity)
 
+    soak = sub.add_parser("soak", help="a long all-scripted run checked for NaN, bounds, memory")
+    _add_config_args(soak)
+    soak.add_argument("--episodes", type=int, default=1_000_000)
+    soak.add_argument("--num-envs", type=int, default=4096)
+    soak.add_argument("--seed", type=int, default=0)
+    soak.add_argument("--device", default="cpu")
+    soak.add_argument("--out", type=Path, default=None, help="also write the JSON record here")
+    soak.set_defaults(func=cmd_soak)
+
     collect = sub.add_parser("collect", help="exploration data, N episodes per teammate type")
     _add_config_args(collect)
     collect.add_argument(
@@ -239,6 +275,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_eval_args(heldout)
     heldout.add_argument("--heldout-types", type=int, default=7, help="sampled styles to draw")
     heldout.set_defaults(func=cmd_heldout)
+
+    capacity = sub.add_parser("capacity", help="teammate-model capacity: speed and accuracy")
+    _add_config_args(capacity)
+    capacity.add_argument("--capacities", default="2000,10000,50000,200000")
+    capacity.add_argument("--test-episodes", type=int, default=500, help="held out per type")
+    capacity.add_argument("--results", default="results", help="output folder in the run folder")
+    capacity.set_defaults(func=cmd_capacity)
 
     reproduce = sub.add_parser("reproduce", help="collect -> train -> evaluate -> report")
     _add_config_args(reproduce)

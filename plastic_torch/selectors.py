@@ -14,7 +14,8 @@ what it is told:
 The baselines: ``correct`` (knows the type: upper bound), ``random`` (one random library policy per
 trial: lower bound), ``combined`` (one policy over every type's data), ``bandit`` (epsilon-greedy
 over the library, one pick per episode, reward = scored, epsilon from 0.1 down to 0 over the
-trial) and ``plastic`` (Algorithm 1). Register another with ``@register_selector("name")``.
+trial) and ``plastic`` (Algorithm 1); beyond the paper, ``bayes`` (the exact posterior). Register
+another with ``@register_selector("name")``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ __all__ = [
     "COMBINED",
     "SELECTORS",
     "BanditSelector",
+    "BayesSelector",
     "CorrectSelector",
     "FixedSelector",
     "PlasticSelector",
@@ -265,3 +267,27 @@ class PlasticSelector(Selector):
     def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
         updated = belief_update(self.belief, likelihood, self.eta)
         self.belief = torch.where(mask[:, None], updated, self.belief)
+
+
+@register_selector("bayes")
+class BayesSelector(PlasticSelector):
+    """Not in the paper: the exact Bayesian posterior over the library, ``b ∝ prior x prod P``
+    (kept as log-beliefs; each P floored at ``floor`` so one surprising move cannot rule a type
+    out for good). Where Algorithm 1 multiplies by ``1 - eta (1 - P)`` (at most a factor
+    ``1 - eta`` per decision), this multiplies by P itself: a much sharper update when the
+    models' likelihoods differ."""
+
+    def __init__(self, num_entries: int, episodes: int, seed: int = 0, floor: float = 1e-12):
+        super().__init__(num_entries, episodes, seed)
+        self.floor = floor
+
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        super().start_trials(true_types, allowed)
+        self.log_belief = self.belief.log()  # [N, E], -inf where not allowed
+
+    def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
+        step = likelihood.clamp(self.floor, 1.0).log()
+        updated = self.log_belief + step
+        updated = updated - updated.logsumexp(dim=1, keepdim=True)
+        self.log_belief = torch.where(mask[:, None], updated, self.log_belief)
+        self.belief = self.log_belief.exp()

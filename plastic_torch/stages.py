@@ -14,8 +14,10 @@ RUNS = Path("runs")
 
 
 def _experiment(args: argparse.Namespace):
+    from envs.hfo.allocator import tune_allocator
     from plastic_torch.experiment import load_experiment
 
+    tune_allocator()  # keep glibc from returning big buffers (cdist, batches) after each use
     return load_experiment(args.config, args.set)
 
 
@@ -289,6 +291,11 @@ def _run_methods(exp, library, teammates, methods, types, episodes, allowed=None
     return results
 
 
+def _results(exp, args: argparse.Namespace) -> Path:
+    """The folder an evaluation writes into: ``runs/<name>__<seed>/<--results>``."""
+    return _run_folder(exp) / getattr(args, "results", "results")
+
+
 def _eval_meta(exp, args, **extra) -> dict:
     return {
         "trials": args.trials,
@@ -308,7 +315,7 @@ def cmd_evaluate(args: argparse.Namespace) -> Path:
     types = _trial_types(exp, args.trials, len(library))
     methods = args.methods.split(",")
     results = _run_methods(exp, library, library.names, methods, types, args.episodes)
-    out = write_report(results, _run_folder(exp) / "results", exp.preset, _eval_meta(exp, args))
+    out = write_report(results, _results(exp, args), exp.preset, _eval_meta(exp, args))
     print(
         f"table:   {out / 'table.md'}\nfigure:  {out / 'fraction_scored.png'}\n"
         f"results: {out / 'results.json'}, {out / 'results.csv'}"
@@ -350,7 +357,7 @@ def cmd_crossplay(args: argparse.Namespace) -> Path:
         seed=exp.seed + 3,
     )
     meta = {"seed": exp.seed, "experiment": exp.name, "episodes": args.cross_play_episodes}
-    paths = write_cross_play(result, _run_folder(exp) / "results", meta)
+    paths = write_cross_play(result, _results(exp, args), meta)
     wins = result.diagonal_wins()
     print(
         f"cross-play in {time.perf_counter() - started:.0f} s: own policy best in "
@@ -406,7 +413,7 @@ def cmd_heldout(args: argparse.Namespace) -> Path:
 
     exp = _experiment(args)
     library = _load_library(exp)
-    results_root = _run_folder(exp) / "results"
+    results_root = _results(exp, args)
     methods = ["plastic", "combined", "bandit", "random"]
 
     # 1. sampled types, never trained with
@@ -449,6 +456,45 @@ def cmd_heldout(args: argparse.Namespace) -> Path:
     )
     print(f"tables:  {results_root}/heldout_{{sampled,leave_one_out}}/table.md")
     return results_root
+
+
+def cmd_capacity(args: argparse.Namespace) -> Path:
+    """The teammate-model capacity study (speed and accuracy) -> results/capacity.{json,md}."""
+    import json
+
+    from plastic_torch.collect import load_transitions
+    from plastic_torch.model_study import capacity_study
+
+    exp = _experiment(args)
+    folder = _run_folder(exp)
+    datasets = {t: load_transitions(folder / "data" / t) for t in exp.env.teammates}
+    capacities = [int(c) for c in args.capacities.split(",")]
+    records = capacity_study(datasets, capacities, exp.model, args.test_episodes)
+    out = _results(exp, args)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "experiment": exp.name,
+        "test_episodes_per_type": args.test_episodes,
+        "model": exp.model.to_dict(),
+    }
+    (out / "capacity.json").write_text(json.dumps({"meta": meta, "records": records}, indent=1))
+    lines = [
+        f"# Teammate-model capacity ({exp.name}; {args.test_episodes} held-out episodes per type)",
+        "",
+        f"| capacity | query ms ({records[0]['queries']} states) | position error (m) | "
+        "top-1 per decision | "
+        "top-1 per episode | PLASTIC belief in the true type after 1 episode |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in records:
+        lines.append(
+            f"| {r['stored']} | {r['query_ms']} | {r['position_error_m']} | {r['top1']} | "
+            f"{r['episode_top1']} | {r['belief_true']} |"
+        )
+    lines += ["", f"Chance: {records[0]['chance']} (uniform over {len(datasets)} types)."]
+    (out / "capacity.md").write_text("\n".join(lines) + "\n")
+    print(f"table: {out / 'capacity.md'}")
+    return out / "capacity.md"
 
 
 def cmd_reproduce(args: argparse.Namespace) -> Path:

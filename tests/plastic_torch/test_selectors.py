@@ -153,3 +153,20 @@ def test_fixed_selector_keeps_its_picks():
     assert torch.equal(fixed.choose(), pick)
     with pytest.raises(ValueError, match="picks"):
         fixed.start_trials(torch.tensor([1, 1]))
+
+
+def test_bayes_is_the_exact_posterior_by_hand():
+    bayes = make_selector("bayes", num_entries=3, episodes=5)
+    bayes.start_trials(torch.tensor([0]))
+    p1, p2 = torch.tensor([[0.9, 0.2, 0.5]]), torch.tensor([[0.5, 0.4, 0.0]])
+    bayes.observe(p1, torch.tensor([True]))
+    bayes.observe(p2, torch.tensor([True]))
+    raw = torch.tensor([0.9 * 0.5, 0.2 * 0.4, 0.5 * 1e-12])  # P = 0 is floored at 1e-12
+    assert torch.allclose(bayes.belief[0], raw / raw.sum(), rtol=1e-5)
+    assert bayes.choose().item() == 0
+    # sharper than Algorithm 1 on the same evidence
+    plastic = make_selector("plastic", num_entries=3, episodes=5)
+    plastic.start_trials(torch.tensor([0]))
+    plastic.observe(p1, torch.tensor([True]))
+    plastic.observe(p2, torch.tensor([True]))
+    assert bayes.belief[0, 0] > plastic.belief[0, 0] + 0.3
