@@ -248,8 +248,12 @@ def _run_methods(exp, library, teammates, methods, types, episodes, allowed=None
     import torch
 
     from plastic_torch.evaluate import EvalResult
+    from plastic_torch.selectors import SELECTORS
     from plastic_torch.workers import make_pool
 
+    unknown = [m for m in methods if m != "down_one" and m not in SELECTORS]
+    if unknown:  # before anything runs
+        raise ValueError(f"unknown method(s) {unknown}; registered: {sorted(SELECTORS)}, down_one")
     chunks = min(exp.workers.num_workers, len(types))
     bounds = torch.linspace(0, len(types), chunks + 1).round().long().tolist()
     jobs = [

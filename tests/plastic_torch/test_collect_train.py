@@ -67,12 +67,15 @@ def _plastic(args, cwd):
     )
 
 
-def test_collect_killed_and_resumed_loses_and_duplicates_nothing(tmp_path):
+@pytest.mark.parametrize("backend", ["local", pytest.param("ray", marks=pytest.mark.slow)])
+def test_collect_killed_and_resumed_loses_and_duplicates_nothing(tmp_path, backend):
     (tmp_path / "exp.toml").write_text(SMOKE)
     progress = tmp_path / "runs" / "t__0" / "data" / "formation" / "progress.json"
-    proc = _plastic(["collect", "--config", "exp.toml", "--types", "formation"], tmp_path)
-    deadline = time.time() + 120
-    while time.time() < deadline:  # kill it once the first shard has landed
+    command = ["collect", "--config", "exp.toml", "--types", "formation"]
+    command += ["--set", f"workers.backend={backend}"]
+    proc = _plastic(command, tmp_path)
+    deadline = time.time() + 180
+    while time.time() < deadline:  # kill the driver once the first shard has landed
         if progress.exists() and json.loads(progress.read_text())["shards"]:
             break
         time.sleep(0.05)
@@ -80,7 +83,7 @@ def test_collect_killed_and_resumed_loses_and_duplicates_nothing(tmp_path):
     proc.wait()
     shards = json.loads(progress.read_text())["shards"]
     assert 1 <= len(shards) < 4, "the run should have been killed mid-way"
-    resumed = _plastic(["collect", "--config", "exp.toml", "--types", "formation"], tmp_path)
+    resumed = _plastic(command, tmp_path)
     assert resumed.wait(timeout=300) == 0, resumed.stderr.read()
     data = load_transitions(progress.parent)
     assert torch.equal(data["episode"].unique(), torch.arange(200))
