@@ -346,19 +346,53 @@ def _actors(exp, library) -> dict:
     return actors
 
 
+def _cross_play_rows(job: dict):
+    """Some rows of the cross-play matrix (runs on a worker) -> CrossPlayResult."""
+    from plastic_torch.crossplay import cross_play
+
+    exp, library = job["exp"], job["library"]
+    actors = _actors(exp, library)
+    return cross_play(
+        _env_factory(exp, library.names),
+        {row: actors[row] for row in job["rows"]},
+        library.names,
+        episodes=job["episodes"],
+        seed=exp.seed + 3 + 7919 * job["chunk"],
+    )
+
+
 def cmd_crossplay(args: argparse.Namespace) -> Path:
-    """Every library policy (and references) with every library type -> crossplay.{json,md,png}."""
-    from plastic_torch.crossplay import cross_play, write_cross_play
+    """Every library policy (and references) with every library type -> crossplay.{json,md,png};
+    with W workers the rows run as W chunks."""
+    import torch
+
+    from plastic_torch.crossplay import CrossPlayResult, write_cross_play
+    from plastic_torch.workers import make_pool
 
     exp = _experiment(args)
     library = _load_library(exp)
     started = time.perf_counter()
-    result = cross_play(
-        _env_factory(exp, library.names),
-        _actors(exp, library),
+    rows = list(_actors(exp, library))
+    chunks = min(exp.workers.num_workers, len(rows))
+    bounds = torch.linspace(0, len(rows), chunks + 1).round().long().tolist()
+    jobs = [
+        {
+            "exp": exp,
+            "library": library,
+            "rows": rows[bounds[c] : bounds[c + 1]],
+            "chunk": c,
+            "episodes": args.cross_play_episodes,
+        }
+        for c in range(chunks)
+    ]
+    with make_pool(exp.workers) as pool:
+        parts = {job["chunk"]: part for job, part in pool.run(_cross_play_rows, jobs)}
+    parts = [parts[c] for c in range(chunks)]
+    result = CrossPlayResult(
+        rows,
         library.names,
-        episodes=args.cross_play_episodes,
-        seed=exp.seed + 3,
+        torch.cat([p.goals for p in parts]),
+        torch.cat([p.episodes for p in parts]),
     )
     meta = {"seed": exp.seed, "experiment": exp.name, "episodes": args.cross_play_episodes}
     paths = write_cross_play(result, _results(exp, args), meta)

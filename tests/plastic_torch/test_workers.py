@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 
 import pytest
@@ -87,14 +88,20 @@ def test_reproduce_locally_and_on_ray_gives_the_same_statistics(tmp_path, monkey
     results = {}
     for name, extra in (("local", []), ("ray", ["workers.backend='ray'", "workers.num_workers=2"])):
         args = _args(tmp_path / "w.toml", f"name='{name}'", *extra)
-        args.trials, args.episodes, args.cross_play_episodes = 200, 3, 0
+        args.trials, args.episodes, args.cross_play_episodes = 200, 3, 20
         args.methods = "plastic,correct,random,combined,bandit"
         cmd_reproduce(args)
-        import json
-
         folder = tmp_path / "runs" / f"{name}__0" / "results" / "results.json"
         results[name] = json.loads(folder.read_text())["fraction"]
     n = 200 * 3
+    cross = {
+        name: json.loads(
+            (tmp_path / "runs" / f"{name}__0" / "results" / "crossplay.json").read_text()
+        )
+        for name in ("local", "ray")
+    }  # the ray run's rows ran as 2 chunks on 2 workers
+    assert cross["local"]["rows"] == cross["ray"]["rows"]
+    assert cross["local"]["episodes"] == cross["ray"]["episodes"]
     for method in results["local"]:
         k1 = round(sum(results["local"][method]) * 200)
         k2 = round(sum(results["ray"][method]) * 200)
