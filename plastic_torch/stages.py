@@ -249,13 +249,13 @@ def _run_methods(exp, library, teammates, methods, types, episodes, allowed=None
 
     from plastic_torch.evaluate import EvalResult
     from plastic_torch.selectors import SELECTORS
-    from plastic_torch.workers import make_pool
+    from plastic_torch.workers import chunk_slices, make_pool
 
     unknown = [m for m in methods if m != "down_one" and m not in SELECTORS]
     if unknown:  # before anything runs
         raise ValueError(f"unknown method(s) {unknown}; registered: {sorted(SELECTORS)}, down_one")
-    chunks = min(exp.workers.num_workers, len(types))
-    bounds = torch.linspace(0, len(types), chunks + 1).round().long().tolist()
+    slices = chunk_slices(len(types), exp.workers.num_workers)
+    chunks = len(slices)
     jobs = [
         {
             "exp": exp,
@@ -263,13 +263,13 @@ def _run_methods(exp, library, teammates, methods, types, episodes, allowed=None
             "teammates": teammates,
             "method": method,
             "chunk": c,
-            "types": types[bounds[c] : bounds[c + 1]],
-            "allowed": None if allowed is None else allowed[bounds[c] : bounds[c + 1]],
+            "types": types[part],
+            "allowed": None if allowed is None else allowed[part],
             "episodes": episodes,
         }
         for method in methods
         if method != "down_one"
-        for c in range(chunks)
+        for c, part in enumerate(slices)
     ]
     started = time.perf_counter()
     parts: dict[tuple[str, int], EvalResult] = {}
@@ -367,27 +367,26 @@ def cmd_crossplay(args: argparse.Namespace) -> Path:
     import torch
 
     from plastic_torch.crossplay import CrossPlayResult, write_cross_play
-    from plastic_torch.workers import make_pool
+    from plastic_torch.workers import chunk_slices, make_pool
 
     exp = _experiment(args)
     library = _load_library(exp)
     started = time.perf_counter()
     rows = list(_actors(exp, library))
-    chunks = min(exp.workers.num_workers, len(rows))
-    bounds = torch.linspace(0, len(rows), chunks + 1).round().long().tolist()
+    slices = chunk_slices(len(rows), exp.workers.num_workers)
     jobs = [
         {
             "exp": exp,
             "library": library,
-            "rows": rows[bounds[c] : bounds[c + 1]],
+            "rows": rows[part],
             "chunk": c,
             "episodes": args.cross_play_episodes,
         }
-        for c in range(chunks)
+        for c, part in enumerate(slices)
     ]
     with make_pool(exp.workers) as pool:
         parts = {job["chunk"]: part for job, part in pool.run(_cross_play_rows, jobs)}
-    parts = [parts[c] for c in range(chunks)]
+    parts = [parts[c] for c in range(len(slices))]
     result = CrossPlayResult(
         rows,
         library.names,

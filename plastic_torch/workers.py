@@ -24,7 +24,15 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["BACKENDS", "LocalPool", "Pool", "RayPool", "WorkerSettings", "make_pool"]
+__all__ = [
+    "BACKENDS",
+    "LocalPool",
+    "Pool",
+    "RayPool",
+    "WorkerSettings",
+    "chunk_slices",
+    "make_pool",
+]
 
 BACKENDS = ("local", "ray")
 
@@ -130,6 +138,13 @@ class RayPool(Pool):
         if self._started:
             self.ray.shutdown()
             self._started = False
+
+
+def chunk_slices(n: int, parts: int) -> list[slice]:
+    """``min(parts, n)`` contiguous slices of ``range(n)`` of near-equal length, in order."""
+    parts = min(parts, n)
+    bounds = [round(i * n / parts) for i in range(parts + 1)]
+    return [slice(bounds[c], bounds[c + 1]) for c in range(parts)]
 
 
 def make_pool(settings: WorkerSettings) -> Pool:

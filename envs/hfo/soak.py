@@ -8,6 +8,7 @@ sampled as the soak goes, so that a leak shows as growth after the warm-up.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -29,8 +30,6 @@ def resident_mb() -> float:
             pages = int(f.read().split()[1])
     except OSError:
         return 0.0
-    import os
-
     return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 

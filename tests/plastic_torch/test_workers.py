@@ -107,3 +107,11 @@ def test_reproduce_locally_and_on_ray_gives_the_same_statistics(tmp_path, monkey
         k2 = round(sum(results["ray"][method]) * 200)
         _, p = two_proportion_test(k1, n, k2, n)
         assert p > 1e-3, (method, k1, k2)
+
+
+def test_chunk_slices_cover_the_range_in_order():
+    from plastic_torch.workers import chunk_slices
+
+    assert chunk_slices(10, 3) == [slice(0, 3), slice(3, 7), slice(7, 10)]
+    assert chunk_slices(2, 5) == [slice(0, 1), slice(1, 2)]  # never an empty chunk
+    assert chunk_slices(7, 1) == [slice(0, 7)]
