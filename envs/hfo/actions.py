@@ -29,6 +29,7 @@ Every option also stops after ``max_option_cycles``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -119,6 +120,10 @@ class OptionState:
             false.clone(),
         )
 
+    def stopped(self, mask: torch.Tensor) -> OptionState:
+        """The options with those in ``mask`` (``[B]`` bool) no longer running."""
+        return dataclasses.replace(self, running=self.running & ~mask)
+
 
 def teammate_order(state: WorldState) -> torch.Tensor:
     """``[B, T]`` offense indices of the agent's teammates, nearest first (ties by index)."""
@@ -138,32 +143,32 @@ def begin_options(
     actions: ActionSet,
     server: ServerParams,
     which: torch.Tensor | None = None,
+    previous: OptionState | None = None,
 ) -> OptionState:
     """Start the options of the episodes in ``which`` (``[B]`` bool; all when None): choose each
-    kick's target and speed. Targets are searched only where that action was chosen.
+    kick's target and speed. Targets are searched only where that action was chosen; the other
+    episodes keep their ``previous`` option (idle when None).
 
     Args:
         action: ``[B]`` long, legal for each episode (see :meth:`ActionSet.legal_mask`).
     """
     batch, dev = state.batch_size, state.device
     n_off = state.num_offense
-    opt = OptionState.idle(batch, dev)
-    target, speed = opt.target.clone(), opt.speed.clone()
-    receiver = opt.receiver.clone()
+    old = OptionState.idle(batch, dev) if previous is None else previous
+    target, speed = old.target.clone(), old.speed.clone()
+    which = torch.ones_like(action, dtype=torch.bool) if which is None else which
+    receiver = torch.where(which, -1, old.receiver)
     ball = state.ball_pos
     opponents = state.player_pos[:, n_off:]
-    chosen = torch.ones_like(action, dtype=torch.bool) if which is None else which
 
     def rows(condition: torch.Tensor) -> torch.Tensor:
-        return (chosen & condition).nonzero().squeeze(1)
+        return (which & condition).nonzero().squeeze(1)
 
-    for idx, search in (
-        (rows(action == 0), lambda i: _best_shot(ball[i], opponents[i], server)),
-        (rows(action == 1), lambda i: _best_dribble(ball[i], opponents[i], SHORT_DRIBBLE, server)),
-        (rows(action == 2), lambda i: _best_dribble(ball[i], opponents[i], LONG_DRIBBLE, server)),
-    ):
-        if idx.numel() > 0:
-            target[idx], speed[idx] = search(idx)
+    kicking = rows(action <= 2)  # shots and dribbles: one search over their candidate kicks
+    if kicking.numel() > 0:
+        target[kicking], speed[kicking] = _best_kicks(
+            ball[kicking], opponents[kicking], action[kicking], server
+        )
     passing = rows((action >= 3) & (action < actions.num_on_ball))
     if passing.numel() > 0:
         order = teammate_order(state)[passing]  # [H, T]
@@ -175,44 +180,55 @@ def begin_options(
         )
         receiver[passing] = mate
     return OptionState(
-        action=action,
+        action=torch.where(which, action, old.action),
         target=target,
         speed=speed,
         receiver=receiver,
-        released=opt.released,
-        cycles=opt.cycles,
-        running=chosen.clone(),
+        released=old.released & ~which,
+        cycles=torch.where(which, 0, old.cycles),
+        running=old.running | which,
     )
 
 
-def _best_shot(ball, opponents, server: ServerParams):
-    """``[H, 2]`` target, ``[H]`` speed of the safest of the goal-mouth targets."""
+def _best_kicks(ball, opponents, kind, server: ServerParams):
+    """``[H, 2]`` target and ``[H]`` speed of the safest kick for each row's ``kind`` (``[H]``:
+    0 shoot, 1 short dribble, 2 long dribble), all rows' candidates in one margin search.
+
+    A shot takes the safest of ``SHOT_TARGETS`` points across the goal mouth at ``SHOT_SPEED``;
+    a dribble the best of ``DRIBBLE_DIRECTIONS`` directions, scored by closeness to the goal's
+    direction plus a little safety, inside the half field. Dribble rows are padded to the shots'
+    candidate count with candidates that are never chosen.
+    """
     H, dev = ball.shape[0], ball.device
+    C, D = SHOT_TARGETS, DRIBBLE_DIRECTIONS
+    shot = kind == 0  # [H]
     half = server.goal_half_width - 0.5
-    ys = torch.linspace(-half, half, SHOT_TARGETS, device=dev)
-    targets = torch.stack((torch.full_like(ys, server.goal_line_x + 1.0), ys), -1).expand(H, -1, -1)
-    speeds = torch.full((H, SHOT_TARGETS), SHOT_SPEED, device=dev)
-    best = kick_margins(ball, targets, speeds, opponents, server).argmin(dim=1)
-    return targets[torch.arange(H, device=dev), best], speeds[:, 0]
+    ys = torch.linspace(-half, half, C, device=dev)
+    shot_targets = torch.stack((torch.full_like(ys, server.goal_line_x + 1.0), ys), -1)  # [C, 2]
 
-
-def _best_dribble(ball, opponents, length: float, server: ServerParams):
-    """The safest of 16 directions (goalward preferred) for a kick ``length`` m ahead."""
-    H, dev = ball.shape[0], ball.device
+    length = torch.where(kind == 1, SHORT_DRIBBLE, LONG_DRIBBLE)  # [H]
     goal_dir = direction_deg(torch.tensor([server.goal_line_x, 0.0], device=dev) - ball)  # [H]
-    turns = torch.linspace(-180.0, 180.0, DRIBBLE_DIRECTIONS + 1, device=dev)[:-1]
-    rad = torch.deg2rad(goal_dir[:, None] + turns)
-    targets = ball[:, None] + torch.stack((rad.cos(), rad.sin()), -1) * length  # [H, D, 2]
-    cycles = length / 0.9 + 1.0
-    v0 = length * (1 - server.ball_decay) / (1 - server.ball_decay**cycles)
-    speeds = torch.full((H, DRIBBLE_DIRECTIONS), v0, device=dev)
-    margin = kick_margins(ball, targets, speeds, opponents, server)
+    turns = torch.linspace(-180.0, 180.0, D + 1, device=dev)[:-1]  # [D]
+    turns = torch.cat((turns, turns[:1].expand(C - D)))  # [C], the padding never chosen
+    rad = torch.deg2rad(goal_dir[:, None] + turns)  # [H, C]
+    dribble_targets = (
+        ball[:, None] + torch.stack((rad.cos(), rad.sin()), -1) * length[:, None, None]
+    )
+    decay = server.ball_decay
+    dribble_speed = length * (1 - decay) / (1 - decay ** (length / 0.9 + 1.0))  # [H]
+
+    targets = torch.where(shot[:, None, None], shot_targets, dribble_targets)  # [H, C, 2]
+    speed = torch.where(shot, SHOT_SPEED, dribble_speed)  # [H]
+    margin = kick_margins(ball, targets, speed[:, None].expand(H, C), opponents, server)
+
     x, y = targets[..., 0], targets[..., 1]
     inside = (x > 1.0) & (x < server.goal_line_x - 1.0) & (y.abs() < server.pitch_width / 2 - 1.0)
-    safety = (-margin).clamp(max=5.0)
-    score = torch.where(inside, torch.cos(torch.deg2rad(turns)) + 0.1 * safety, -math.inf)
-    best = score.argmax(dim=1)
-    return targets[torch.arange(H, device=dev), best], speeds[:, 0]
+    inside &= torch.arange(C, device=dev) < D
+    dribble_score = torch.where(
+        inside, torch.cos(torch.deg2rad(turns)) + 0.1 * (-margin).clamp(max=5.0), -math.inf
+    )
+    best = torch.where(shot[:, None], -margin, dribble_score).argmax(dim=1)  # [H]
+    return targets[torch.arange(H, device=dev), best], speed
 
 
 def agent_commands(

@@ -73,6 +73,7 @@ Version History:
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -178,6 +179,7 @@ class HFOEnv(EnvBase):
             device=self.device,
         )
         self._last = self._start.select("observation", "teammates").clone()
+        self._restarts: _Restarts | None = None  # the next starts of the last step's ended
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
@@ -253,12 +255,24 @@ class HFOEnv(EnvBase):
     # ------------------------------------------------------------------ torchrl API
     def _set_seed(self, seed: int | None) -> None:
         self.sim.seed(0 if seed is None else seed)
+        self._restarts = None  # drawn from the old seed's stream
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
         if mask is not None:
             mask = mask.reshape(self.num_envs).to(self.device)
-        self.sim.reset(mask)
+        restarts, self._restarts = self._restarts, None
+        if restarts is not None and mask is not None and torch.equal(mask, restarts.mask):
+            # the usual case: the episodes the last step ended, whose starts (and their
+            # features) that step has already drawn and computed
+            self.sim.reset(mask, fresh=restarts.state)
+            self._features = tuple(
+                full.index_copy(0, restarts.idx, sub)
+                for full, sub in zip(self._features, restarts.features)
+            )
+        else:
+            self.sim.reset(mask)
+            self._refresh_features(self.sim.state, mask)
         reset = (
             torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
             if mask is None
@@ -266,9 +280,9 @@ class HFOEnv(EnvBase):
         )
         self.memory = self.memory.reset(reset)
         self._decide = self._decide | reset
-        self._opt = _select_option(reset, OptionState.idle(self.num_envs, self.device), self._opt)
+        self._opt = self._opt.stopped(reset)
         zeros = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
-        out = self._observe(self.sim.state, cycles=zeros, decision=self._decide, refresh=mask)
+        out = self._observe(self.sim.state, cycles=zeros, decision=self._decide)
         out.update(self._done_flags(self.sim.state))
         out.set("option", self._start.clone())
         return out
@@ -284,8 +298,9 @@ class HFOEnv(EnvBase):
         start.set("action", torch.where(deciding, action, start.get("action")))
         start.set("reward", torch.where(deciding[:, None], 0.0, start.get("reward")))
         start.set("cycles", torch.where(deciding[:, None], 0, start.get("cycles")))
-        began = begin_options(state, action, self.actions, self.server, which=deciding)
-        self._opt = _select_option(deciding, began, self._opt)
+        self._opt = begin_options(
+            state, action, self.actions, self.server, which=deciding, previous=self._opt
+        )
 
         reward, cycles, ended = self._play(stop_at_first=self.mode == "async")
         start.set("reward", start.get("reward") + reward[:, None])
@@ -293,7 +308,11 @@ class HFOEnv(EnvBase):
         self._decide = ended
         state = self.sim.state
         refresh = ended if self.mode == "async" else None
-        out = self._observe(state, cycles=cycles[:, None], decision=ended, refresh=refresh)
+        # the ended episodes' next starts are drawn now, so that their features are computed
+        # in the same pass as this step's; the reset that follows installs them
+        self._restarts = _Restarts.draw(self.sim, state.done)
+        self._refresh_features(state, refresh, self._restarts)
+        out = self._observe(state, cycles=cycles[:, None], decision=ended)
         out.set("illegal_action", illegal[:, None])
         out.set("reward", reward[:, None])
         out.set("option", start.clone())
@@ -329,7 +348,7 @@ class HFOEnv(EnvBase):
         ended.
         """
         state, memory, opt = self.sim.state, self.memory, self._opt
-        opt = _select_option(state.done, OptionState.idle(self.num_envs, self.device), opt)
+        opt = opt.stopped(state.done)
         was_done = state.done
         cycles = torch.zeros(self.num_envs, dtype=torch.int64, device=self.device)
         ended = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
@@ -369,28 +388,41 @@ class HFOEnv(EnvBase):
     def _agent_has_ball(self, state: WorldState) -> torch.Tensor:
         return vec_norm(state.player_pos[:, 0] - state.ball_pos) <= self.server.kickable_area
 
-    def _observe(
+    def _refresh_features(
         self,
         state: WorldState,
-        cycles: torch.Tensor,
-        decision: torch.Tensor,
         refresh: torch.Tensor | None = None,
-    ) -> TensorDict:
-        """The observation; the features are recomputed only for the episodes in ``refresh``
-        (``[B]`` bool; all when None) and kept from the last call elsewhere (async mode: an
-        episode that is not deciding has its action ignored, so its features can wait)."""
+        restarts: _Restarts | None = None,
+    ) -> None:
+        """Recompute the features of the episodes in ``refresh`` (``[B]`` bool; all when None)
+        and keep the others' from the last call (async mode: an episode that is not deciding
+        has its action ignored, so its features can wait). The features of ``restarts``' start
+        states are computed in the same pass and kept in it."""
         if refresh is None or not hasattr(self, "_features"):
-            feats = compute_features(state, self.feature_set, self.server)
-            self._features = (feats.normalized, feats.raw)
+            idx, part = None, state
         else:
             idx = refresh.nonzero().squeeze(1)
-            if idx.numel() > 0:
-                sub = compute_features(state.index(idx), self.feature_set, self.server)
-                normalized, raw = self._features
-                self._features = (
-                    normalized.index_copy(0, idx, sub.normalized),
-                    raw.index_copy(0, idx, sub.raw),
-                )
+            part = state.index(idx)
+        n = part.batch_size
+        if restarts is not None:
+            part = WorldState.cat((part, restarts.state))
+        if part.batch_size == 0:
+            return
+        feats = compute_features(part, self.feature_set, self.server)
+        normalized, raw = feats.normalized[:n], feats.raw[:n]
+        if restarts is not None:
+            restarts.features = (feats.normalized[n:], feats.raw[n:])
+        if idx is None:
+            self._features = (normalized, raw)
+        elif n > 0:
+            self._features = tuple(
+                full.index_copy(0, idx, sub) for full, sub in zip(self._features, (normalized, raw))
+            )
+
+    def _observe(
+        self, state: WorldState, cycles: torch.Tensor, decision: torch.Tensor
+    ) -> TensorDict:
+        """The observation of ``state``, with the features :meth:`_refresh_features` keeps."""
         normalized, raw = self._features
         has_ball = self._agent_has_ball(state)
         n_off = state.num_offense
@@ -436,13 +468,23 @@ class HFOEnv(EnvBase):
         }
 
 
-def _select_option(mask: torch.Tensor, new: OptionState, old: OptionState) -> OptionState:
-    """``new`` for the episodes in ``mask`` ([B] bool), ``old`` elsewhere."""
-    fields = {}
-    for name, value in new.__dict__.items():
-        m = mask.view(-1, *([1] * (value.dim() - 1)))
-        fields[name] = torch.where(m, value, old.__dict__[name])
-    return OptionState(**fields)
+@dataclass
+class _Restarts:
+    """Start states drawn for the episodes a step ended (``mask``: ``[B]`` bool, ``idx``:
+    ``[K]``), and their features (``(normalized, raw)``, each ``[K, F]``), for the reset that
+    follows."""
+
+    mask: torch.Tensor
+    idx: torch.Tensor
+    state: WorldState
+    features: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    @classmethod
+    def draw(cls, sim: HFOSimulator, mask: torch.Tensor) -> _Restarts | None:
+        idx = mask.nonzero().squeeze(1)
+        if idx.numel() == 0:
+            return None
+        return cls(mask.clone(), idx, sim.draw_starts(idx.numel()))
 
 
 def _override_agent(commands: Commands, agent) -> Commands:

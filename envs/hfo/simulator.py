@@ -66,10 +66,14 @@ class HFOSimulator:
     def seed(self, seed: int) -> None:
         self.generator.manual_seed(seed)
 
-    def reset(self, mask: torch.Tensor | None = None) -> WorldState:
+    def reset(
+        self, mask: torch.Tensor | None = None, fresh: WorldState | None = None
+    ) -> WorldState:
         """Restart the episodes where ``mask`` ([B] bool) is set (all when None).
 
-        The other episodes' states are left bit-identical.
+        ``fresh``: start states drawn beforehand by :meth:`draw_starts`, one per set entry of
+        ``mask`` in index order (drawn now when None). The other episodes' states are left
+        bit-identical.
         """
         if mask is None:
             self.state = sample_start(self.config, self.batch_size, self.generator, self.device)
@@ -80,10 +84,18 @@ class HFOSimulator:
                 f"got {mask.dtype} {tuple(mask.shape)}"
             )
         idx = mask.to(self.device).nonzero().squeeze(1)  # [K]
+        if fresh is not None and fresh.batch_size != idx.numel():
+            raise ValueError(
+                f"{fresh.batch_size} fresh start states for {idx.numel()} episodes to reset"
+            )
         if idx.numel() > 0:
-            fresh = sample_start(self.config, idx.numel(), self.generator, self.device)
+            fresh = self.draw_starts(idx.numel()) if fresh is None else fresh
             self.state = self.state.put(idx, fresh)
         return self.state
+
+    def draw_starts(self, num_episodes: int) -> WorldState:
+        """``num_episodes`` start states from the simulator's generator (the paper's start)."""
+        return sample_start(self.config, num_episodes, self.generator, self.device)
 
     def step(self, commands: Commands) -> WorldState:
         """One cycle for every episode: physics, referee, then freeze or restart ended ones."""

@@ -10,6 +10,7 @@ Angles are degrees in (-180, 180], measured from +x towards +y (rcssserver's con
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -203,6 +204,12 @@ class WorldState:
             for name in BATCHED_FIELDS
         }
         return self.replace(**fields)
+
+    @staticmethod
+    def cat(states: Sequence[WorldState]) -> WorldState:
+        """The episodes of ``states`` (same team sizes) one after the other."""
+        fields = {name: torch.cat([getattr(s, name) for s in states]) for name in BATCHED_FIELDS}
+        return states[0].replace(**fields)
 
     def to(self, device: torch.device | str) -> WorldState:
         moved = {name: getattr(self, name).to(device) for name in (*BATCHED_FIELDS, "side")}

@@ -52,6 +52,52 @@ def test_async_options_add_up_to_the_episode_returns():
         assert by_step < -900 or by_step > 400  # every episode ends with the -1000 / +1000
 
 
+@pytest.mark.parametrize("reset_rows", ["ended", "other"])
+def test_reset_observes_the_new_starts(reset_rows):
+    """A step draws the next starts of the episodes it ended (and their features); the reset of
+    exactly those installs them. Any other reset mask draws afresh. Either way the observation
+    of every deciding episode is the features of its current state."""
+    from envs.hfo.features import compute_features
+
+    env = make_env("limited", num_envs=64, seed=4, mode="async")
+    policy = RandomLegalPolicy(5)
+    td, resets = env.reset(), 0
+    for _ in range(300):
+        out = env.step(policy(td))["next"]
+        done = out["done"].reshape(-1)
+        if not done.any():
+            td = out
+            continue
+        mask = done.clone() if reset_rows == "ended" else done | (torch.arange(64) == resets % 64)
+        before = env.state
+        td = env.reset(out.set("_reset", mask))
+        resets += 1
+        after = env.state
+        # the reset episodes restarted (cycle 0), the others are untouched
+        assert (after.cycle[mask] == 0).all()
+        assert torch.equal(after.pos[~mask], before.pos[~mask])
+        decide = td["decision"].reshape(-1)
+        assert decide[mask].all()
+        want = compute_features(after, env.feature_set, env.server).normalized
+        torch.testing.assert_close(td["observation"][decide], want[decide])
+        if resets >= 5:
+            break
+    assert resets >= 5
+
+
+def test_reseeding_after_a_step_gives_the_seeds_starts():
+    """Starts drawn by a step for its ended episodes are dropped by ``set_seed``."""
+    env = make_env("limited", num_envs=16, seed=0, mode="async")
+    td, policy = env.reset(), RandomLegalPolicy(1)
+    while not td["done"].any():
+        td = env.step(policy(td))["next"]
+    env.set_seed(123)
+    first = env.reset(td.set("_reset", td["done"].clone()))["observation"].clone()
+    env.set_seed(123)
+    again = env.reset(td.set("_reset", td["done"].clone()))["observation"]
+    assert torch.equal(first, again)
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_check_env_specs_cuda():
     check_env_specs(make_env("limited", num_envs=8, device="cuda"))
