@@ -38,14 +38,14 @@ import torch
 from envs.hfo.geometry import direction_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
-from envs.hfo.skills import Action, Intercept, go_to, kick_margins, kick_speed_for_arrival, kick_to
+from envs.hfo.skills import AgentPlan, Intercept, kick_margins, kick_speed_for_arrival
 from envs.hfo.state import WorldState
 
 __all__ = [
     "OFF_BALL_NAMES",
     "ActionSet",
     "OptionState",
-    "agent_commands",
+    "agent_plan",
     "begin_options",
     "update_options",
 ]
@@ -231,54 +231,46 @@ def _best_kicks(ball, opponents, kind, server: ServerParams):
     return targets[torch.arange(H, device=dev), best], speed
 
 
-def agent_commands(
+def agent_plan(
     state: WorldState,
     opt: OptionState,
     actions: ActionSet,
     icpt: Intercept,
     server: ServerParams,
-) -> tuple[Action, torch.Tensor]:
-    """The agent's command this cycle (``[B]`` action fields) and ``[B]`` bool: a kick released
-    now."""
+) -> AgentPlan:
+    """The agent's part of this cycle for its running option: where it goes and whether it
+    kicks. The scripted team turns it into the agent's command (``act_with_agent``), in the
+    same calls as its own players'."""
     n_off = state.num_offense
-    me, vel, body = state.player_pos[:, 0], state.player_vel[:, 0], state.body[:, 0]
+    me, vel = state.player_pos[:, 0], state.player_vel[:, 0]
     ball = state.ball_pos
     a = opt.action
     k = a - actions.num_on_ball  # off-ball move index (negative for on-ball actions)
 
-    # off-ball moves and the chase after a dribble: one go_to per episode
+    # one target per episode, picked from the moves' targets: [B, 8, 2], index k + 1
     goal = torch.tensor([server.goal_line_x, 0.0], device=me.device).expand_as(me)
     mates = state.player_pos[:, 1:n_off]
     opponents = state.player_pos[:, n_off:]
-    target = me.clone()
-    target = torch.where((k == 1)[:, None], ball, target)
-    target = torch.where((k == 2)[:, None], goal, target)
-    if mates.shape[1] > 0:
-        nearest_mate = _nearest(me, mates)
-        target = torch.where((k == 3)[:, None], nearest_mate, target)
-        target = torch.where((k == 4)[:, None], _away(me, nearest_mate, server), target)
-    if opponents.shape[1] > 0:
-        nearest_opp = _nearest(me, opponents)
-        target = torch.where((k == 5)[:, None], nearest_opp, target)
-        target = torch.where((k == 6)[:, None], _away(me, nearest_opp, server), target)
-    dribbling = (a == 1) | (a == 2)
-    chase = dribbling & opt.released
+    targets = [me, me + vel, ball, goal]  # on-ball actions stay put; STAY drifts to a stop
+    for others in (mates, opponents):
+        if others.shape[1] > 0:
+            nearest = _nearest(me, others)
+            targets += [nearest, _away(me, nearest, server)]
+        else:
+            targets += [me, me]
+    index = (k + 1).clamp(0, len(targets) - 1)
+    target = torch.stack(targets, dim=1).gather(1, index[:, None, None].expand(-1, 1, 2))[:, 0]
+    # after a dribble's kick the agent chases the ball
+    chase = ((a == 1) | (a == 2)) & opt.released
     target = torch.where(chase[:, None], icpt.point[:, 0], target)
-    move = go_to(me, vel, body, target, server, torch.where(chase, 0.2, 0.5))
-    stay = k == 0
-    move = Action(torch.where(stay, 0, move.kind), move.power, move.angle)
-
-    # on-ball actions: kick (collecting first when needed) while the ball is in reach
-    released = torch.zeros_like(opt.running)
-    kicking = ((a < actions.num_on_ball) & ~opt.released & _agent_has_ball(state, server)).nonzero()
-    if kicking.numel() > 0:
-        b = kicking[:, 0]
-        kick, rel = kick_to(
-            me[b], vel[b], body[b], ball[b], state.ball_vel[b], opt.target[b], opt.speed[b], server
-        )
-        move = move.put((b,), kick)
-        released[b] = rel
-    return move, released
+    return AgentPlan(
+        move_to=target,
+        tolerance=torch.where(chase, 0.2, 0.5),
+        power=torch.full_like(opt.speed, 100.0),
+        kicks=(a < actions.num_on_ball) & ~opt.released & _agent_has_ball(state, server),
+        kick_target=opt.target,
+        kick_speed=opt.speed,
+    )
 
 
 def _nearest(me: torch.Tensor, others: torch.Tensor) -> torch.Tensor:

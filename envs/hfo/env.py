@@ -80,14 +80,15 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from envs.hfo.actions import ActionSet, OptionState, agent_commands, begin_options, update_options
+from envs.hfo.actions import ActionSet, OptionState, agent_plan, begin_options, update_options
 from envs.hfo.behaviors import STYLES, ScriptedTeam, TeamMemory
 from envs.hfo.behaviors.team import TeammateSpec
 from envs.hfo.features import PRESET_FEATURE_SETS, compute_features, num_features
 from envs.hfo.params import HFOConfig
 from envs.hfo.physics import vec_norm
 from envs.hfo.simulator import HFOSimulator
-from envs.hfo.state import Commands, Status, WorldState
+from envs.hfo.skills import intercept
+from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env"]
 
@@ -353,9 +354,11 @@ class HFOEnv(EnvBase):
         cycles = torch.zeros(self.num_envs, dtype=torch.int64, device=self.device)
         ended = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         while bool(opt.running.any()):
-            commands, new_memory, icpt = self.team.act(state, memory, self.teammate_types)
-            agent, released = agent_commands(state, opt, self.actions, icpt, self.server)
-            commands = _override_agent(commands, agent)
+            icpt = intercept(state, self.server)
+            agent = agent_plan(state, opt, self.actions, icpt, self.server)
+            commands, new_memory, released = self.team.act_with_agent(
+                state, memory, self.teammate_types, icpt, agent
+            )
             new_state = self.sim.advance(state, commands)
             new_memory = _tell_receiver(new_memory, opt, released)
             frozen = ~opt.running & ~state.done  # (the simulator itself freezes ended episodes)
@@ -485,13 +488,6 @@ class _Restarts:
         if idx.numel() == 0:
             return None
         return cls(mask.clone(), idx, sim.draw_starts(idx.numel()))
-
-
-def _override_agent(commands: Commands, agent) -> Commands:
-    """Replace offense player 0's scripted command by the agent's."""
-    kind, power, angle = commands.kind.clone(), commands.power.clone(), commands.angle.clone()
-    kind[:, 0], power[:, 0], angle[:, 0] = agent.kind, agent.power, agent.angle
-    return Commands(kind=kind, power=power, angle=angle)
 
 
 def _tell_receiver(memory: TeamMemory, opt: OptionState, released: torch.Tensor) -> TeamMemory:

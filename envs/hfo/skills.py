@@ -28,6 +28,7 @@ from envs.hfo.state import Command, Commands, WorldState
 
 __all__ = [
     "Action",
+    "AgentPlan",
     "Intercept",
     "Plan",
     "go_to",
@@ -107,6 +108,24 @@ class Plan:
         if self.kick_index is not None:
             action = action.put(self.kick_index, self.kick)
         return action
+
+
+@dataclass(frozen=True)
+class AgentPlan:
+    """What offense player 0 does this cycle when an outside agent (the ad hoc agent) controls
+    it: the scripted team then plans its teammates around it, and its move and kick go through
+    the team's one :func:`go_to` and one :func:`kick_to` call.
+
+    ``kicks`` rows kick the ball (in reach) towards ``kick_target`` at ``kick_speed``; the others
+    go to ``move_to`` (``pos + vel`` stands still).
+    """
+
+    move_to: torch.Tensor  # [B, 2] m
+    tolerance: torch.Tensor  # [B] m
+    power: torch.Tensor  # [B] strongest dash
+    kicks: torch.Tensor  # [B] bool
+    kick_target: torch.Tensor  # [B, 2] m
+    kick_speed: torch.Tensor  # [B] m/cycle
 
 
 # ---------------------------------------------------------------------------------------------

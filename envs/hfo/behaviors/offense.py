@@ -33,6 +33,7 @@ from envs.hfo.geometry import direction_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
 from envs.hfo.skills import (
+    AgentPlan,
     Intercept,
     Plan,
     kick_margins,
@@ -397,15 +398,19 @@ def style_offense(
     params: torch.Tensor,
     icpt: Intercept,
     server: ServerParams,
-) -> tuple[Plan, TeamMemory]:
+    agent: AgentPlan | None = None,
+) -> tuple[Plan, TeamMemory, torch.Tensor | None]:
     """What every offense player of every episode does this cycle.
 
     Args:
         params: ``[B, S]`` the style of each episode's offense (rows of :class:`OffenseStyle`).
         icpt: :func:`skills.intercept` of the state.
+        agent: player 0's plan when an outside agent controls it: the scripted players neither
+            decide nor kick for it, and its kicks join theirs in one :func:`kick_to` call.
 
     Returns:
-        The ``[B, n_off]`` plan and the updated memory (the defense's columns untouched).
+        The ``[B, n_off]`` plan, the updated memory (the defense's columns untouched) and, with
+        ``agent``, ``[B]`` bool: player 0's kick sends the ball on its way this cycle.
     """
     n_off = state.num_offense
     dev = state.pos.device
@@ -414,6 +419,8 @@ def style_offense(
     in_reach = vec_norm(state.player_pos - ball[:, None]) <= server.kickable_area  # [B, P]
     kickable = in_reach[:, :n_off]
     anyone = in_reach.any(dim=1)  # [B]
+    lanes = torch.arange(n_off, device=dev)[None]  # [1, n_off]
+    scripted = kickable if agent is None else kickable & (lanes > 0)  # holders the script plays
 
     intent = torch.where(kickable, memory.intent[:, :n_off], int(Intent.NONE))
     target, speed, pass_to = (
@@ -427,7 +434,7 @@ def style_offense(
     shot_distance = memory.shot_distance
 
     # 1. holders without an intent decide
-    deciding = (kickable & (intent == Intent.NONE)).nonzero()
+    deciding = (scripted & (intent == Intent.NONE)).nonzero()
     if deciding.shape[0] > 0:
         b, p = deciding[:, 0], deciding[:, 1]
         new_intent, new_target, new_speed, new_to = _decide(b, p, state, params, server)
@@ -450,7 +457,6 @@ def style_offense(
     quickest = cycles.argmin(dim=1)  # [B]
     chaser = torch.where(receiver >= 0, receiver, quickest)
     chaser = torch.where(kickable.any(dim=1), -1, chaser)  # a teammate has it: nobody chases
-    lanes = torch.arange(n_off, device=dev)[None]
     chasing = lanes == chaser[:, None]  # [B, n_off]
     waits = (receiver[:, None] == lanes) & (_param(params, "come_to_ball")[:, None] < 0.5)
     waits &= cycles > 3
@@ -458,19 +464,43 @@ def style_offense(
     goal_to = torch.where(chasing[..., None], meet, goal_to)
     tolerance = torch.where(chasing, 0.3, 1.5)
     power = torch.where(chasing, 100.0, _param(params, "off_ball_power")[:, None])
+    if agent is not None:  # player 0 goes where its agent says
+        first = lanes == 0
+        goal_to = torch.where(first[..., None], agent.move_to[:, None], goal_to)
+        tolerance = torch.where(first, agent.tolerance[:, None], tolerance)
+        power = torch.where(first, agent.power[:, None], power)
     plan = Plan(goal_to, tolerance, power)
 
-    # 3. holders kick (or collect, or hold the ball in front of them)
-    kicking = kickable.nonzero()
-    if kicking.shape[0] > 0:
-        b, p = kicking[:, 0], kicking[:, 1]
-        holding = intent[b, p] == Intent.NONE
-        k_target = torch.where(holding[:, None], pos[b, p], target[b, p])
-        k_speed = torch.where(holding, 0.0, speed[b, p])
-        kick, released = kick_to(
-            pos[b, p], vel[b, p], body[b, p], ball[b], state.ball_vel[b], k_target, k_speed, server
+    # 3. holders kick (or collect, or hold the ball in front of them); the agent's kicks last
+    kicking = scripted.nonzero()
+    b, p = kicking[:, 0], kicking[:, 1]
+    holding = intent[b, p] == Intent.NONE
+    k_target = torch.where(holding[:, None], pos[b, p], target[b, p])
+    k_speed = torch.where(holding, 0.0, speed[b, p])
+    agent_released = None if agent is None else torch.zeros_like(agent.kicks)  # [B]
+    if agent is not None:
+        a = agent.kicks.nonzero().squeeze(1)  # [K]
+        b_all, p_all = torch.cat((b, a)), torch.cat((p, torch.zeros_like(a)))
+        k_target = torch.cat((k_target, agent.kick_target[a]))
+        k_speed = torch.cat((k_speed, agent.kick_speed[a]))
+    else:
+        a, b_all, p_all = None, b, p
+    if b_all.shape[0] > 0:
+        kick, released_all = kick_to(
+            pos[b_all, p_all],
+            vel[b_all, p_all],
+            body[b_all, p_all],
+            ball[b_all],
+            state.ball_vel[b_all],
+            k_target,
+            k_speed,
+            server,
         )
-        plan = Plan(goal_to, tolerance, power, (b, p), kick)
+        plan = Plan(goal_to, tolerance, power, (b_all, p_all), kick)
+        if a is not None:
+            agent_released = agent_released.index_put((a,), released_all[b.shape[0] :])
+    if kicking.shape[0] > 0:
+        released = released_all[: b.shape[0]]
         released &= ~holding & ~state.done[b]  # ended (frozen) episodes count nothing more
         done_kind = torch.where(released, intent[b, p], int(Intent.NONE))
         for name, kind in (
@@ -513,7 +543,7 @@ def style_offense(
         spread=memory.spread + spread * live,
         spread_cycles=memory.spread_cycles + ((n_free > 0) & live).int(),
     )
-    return plan, memory
+    return plan, memory, agent_released
 
 
 def _merge(full: torch.Tensor, offense: torch.Tensor) -> torch.Tensor:

@@ -31,7 +31,7 @@ from envs.hfo.behaviors.memory import TeamMemory
 from envs.hfo.behaviors.offense import STYLES, OffenseStyle, style_offense
 from envs.hfo.params import HFOConfig, ServerParams
 from envs.hfo.simulator import HFOSimulator
-from envs.hfo.skills import Action, Intercept, Plan, intercept
+from envs.hfo.skills import Action, AgentPlan, Intercept, Plan, intercept
 from envs.hfo.state import Commands, WorldState
 
 __all__ = [
@@ -158,12 +158,34 @@ class ScriptedTeam:
     ) -> tuple[Commands, TeamMemory, Intercept]:
         """Commands for all players of all episodes (``type_idx``: ``[B]`` long, into the types)."""
         icpt = intercept(state, self.server)
-        offense, memory = style_offense(
-            state, memory, self.style_table[type_idx], icpt, self.server
+        commands, memory, _ = self._act(state, memory, type_idx, icpt, None)
+        return commands, memory, icpt
+
+    def act_with_agent(
+        self,
+        state: WorldState,
+        memory: TeamMemory,
+        type_idx: torch.Tensor,
+        icpt: Intercept,
+        agent: AgentPlan,
+    ) -> tuple[Commands, TeamMemory, torch.Tensor]:
+        """Commands for all players when an outside agent plays offense player 0 by ``agent``
+        (its plan, made from ``icpt``, this state's :func:`intercept`); also returns ``[B]``
+        bool: the agent's kick sends the ball on its way this cycle."""
+        return self._act(state, memory, type_idx, icpt, agent)
+
+    def _act(self, state, memory, type_idx, icpt, agent):
+        offense, memory, agent_released = style_offense(
+            state, memory, self.style_table[type_idx], icpt, self.server, agent
         )
         defense = scripted_defense(state, self.defense, icpt, self.server)
         plan = Plan.cat(offense, defense)
         action = plan.act(state.player_pos, state.player_vel, state.body, self.server)
+        agent_action = (
+            None
+            if agent is None
+            else Action(action.kind[:, 0], action.power[:, 0], action.angle[:, 0])
+        )
         for i, behavior in self.custom.items():
             idx = (type_idx == i).nonzero().squeeze(1)
             if idx.numel() == 0:
@@ -177,7 +199,10 @@ class ScriptedTeam:
             cols = torch.arange(n_off, device=idx.device)[None].expand_as(rows)
             action = action.put((rows, cols), sub_action)
             memory = memory.put(idx, sub_memory)
-        return action.commands(), memory, icpt
+        if agent_action is not None and self.custom:  # a custom behaviour does not play the agent
+            every = torch.arange(state.batch_size, device=state.device)
+            action = action.put((every, torch.zeros_like(every)), agent_action)
+        return action.commands(), memory, agent_released
 
 
 class ScriptedMatch:
