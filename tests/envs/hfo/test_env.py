@@ -98,6 +98,23 @@ def test_reseeding_after_a_step_gives_the_seeds_starts():
     assert torch.equal(first, again)
 
 
+def test_the_script_does_not_plan_for_the_agent():
+    """Player 0 is the agent's: the scripted team never gives it an intent of its own (its
+    passes reach the team through the option instead)."""
+    from envs.hfo.behaviors.memory import Intent
+
+    env = make_env("limited", num_envs=64, seed=2, mode="async")
+    td, policy = env.reset(), RandomLegalPolicy(2)
+    held = 0
+    for _ in range(200):
+        out = env.step(policy(td))["next"]
+        assert (env.memory.intent[:, 0] == int(Intent.NONE)).all()
+        held += int(out["has_ball"].sum())
+        done = out["done"]
+        td = env.reset(out.set("_reset", done.clone())) if done.any() else out
+    assert held > 100  # the agent did hold the ball, and the script still left it alone
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_check_env_specs_cuda():
     check_env_specs(make_env("limited", num_envs=8, device="cuda"))
