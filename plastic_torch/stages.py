@@ -116,6 +116,7 @@ def _feature_set(exp) -> str:
 
 
 def _library_meta(exp):
+    from envs.hfo.env import ENV_VERSION
     from envs.hfo.features import num_features
     from plastic_torch.library import LibraryMeta
 
@@ -126,7 +127,7 @@ def _library_meta(exp):
         num_actions=actions.num_actions,
         num_teammates=actions.num_teammates,
         preset=exp.preset,
-        extra={"hfo": exp.hfo, "experiment": exp.name},
+        extra={"hfo": exp.hfo, "experiment": exp.name, "env_version": ENV_VERSION},
     )
 
 

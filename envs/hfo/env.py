@@ -68,6 +68,10 @@ Arguments:
 
 Version History:
     * v0: first version (this project's simulator 0.1).
+    * v1: the scripted team no longer plans a move of its own for the agent's player (its
+      intents used to reach the team's memory, so a teammate could go to receive a pass the
+      agent never made); the agent's commands go through the team's skill calls. Same
+      observations, actions and rewards; the teammates' behaviour around the agent differs.
 """
 
 from __future__ import annotations
@@ -92,7 +96,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env"]
 
-ENV_VERSION = "v0"
+ENV_VERSION = "v1"
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0
 CYCLE_REWARD = -1.0
