@@ -271,10 +271,7 @@ class HFOEnv(EnvBase):
             # the usual case: the episodes the last step ended, whose starts (and their
             # features) that step has already drawn and computed
             self.sim.reset(mask, fresh=restarts.state)
-            self._features = tuple(
-                full.index_copy(0, restarts.idx, sub)
-                for full, sub in zip(self._features, restarts.features)
-            )
+            self._put_features(restarts.idx, restarts.features)
         else:
             self.sim.reset(mask)
             self._refresh_features(self.sim.state, mask)
@@ -422,9 +419,13 @@ class HFOEnv(EnvBase):
         if idx is None:
             self._features = (normalized, raw)
         elif n > 0:
-            self._features = tuple(
-                full.index_copy(0, idx, sub) for full, sub in zip(self._features, (normalized, raw))
-            )
+            self._put_features(idx, (normalized, raw))
+
+    def _put_features(self, idx: torch.Tensor, features: tuple[torch.Tensor, torch.Tensor]) -> None:
+        """Write ``(normalized, raw)`` (each ``[K, F]``) into the kept features' rows ``idx``."""
+        self._features = tuple(
+            full.index_copy(0, idx, sub) for full, sub in zip(self._features, features)
+        )
 
     def _observe(
         self, state: WorldState, cycles: torch.Tensor, decision: torch.Tensor
