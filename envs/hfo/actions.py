@@ -37,7 +37,7 @@ import torch
 
 from envs.hfo.geometry import direction_deg
 from envs.hfo.params import ServerParams
-from envs.hfo.physics import vec_norm
+from envs.hfo.physics import vec_norm, vec_norm2
 from envs.hfo.skills import AgentPlan, Intercept, kick_margins, kick_speed_for_arrival
 from envs.hfo.state import WorldState
 
@@ -45,6 +45,7 @@ __all__ = [
     "OFF_BALL_NAMES",
     "ActionSet",
     "OptionState",
+    "agent_has_ball",
     "agent_plan",
     "begin_options",
     "update_options",
@@ -133,8 +134,9 @@ def teammate_order(state: WorldState) -> torch.Tensor:
     return dist.argsort(dim=1, stable=True) + 1
 
 
-def _agent_has_ball(state: WorldState, server: ServerParams) -> torch.Tensor:
-    return vec_norm(state.player_pos[:, 0] - state.ball_pos) <= server.kickable_area
+def agent_has_ball(state: WorldState, server: ServerParams) -> torch.Tensor:
+    """``[B]`` bool: the ball is within the agent's kickable distance (the physics' own test)."""
+    return vec_norm2(state.pos[:, 1] - state.pos[:, 0]) <= server.kickable_area**2
 
 
 def begin_options(
@@ -237,29 +239,50 @@ def agent_plan(
     actions: ActionSet,
     icpt: Intercept,
     server: ServerParams,
+    has_ball: torch.Tensor,
 ) -> AgentPlan:
     """The agent's part of this cycle for its running option: where it goes and whether it
     kicks. The scripted team turns it into the agent's command (``act_with_agent``), in the
-    same calls as its own players'."""
+    same calls as its own players'.
+
+    Args:
+        has_ball: ``[B]`` bool, :func:`agent_has_ball` of ``state``.
+    """
     n_off = state.num_offense
-    me, vel = state.player_pos[:, 0], state.player_vel[:, 0]
-    ball = state.ball_pos
+    # x and y apart and contiguous, [B, N] each (ball, then the players): 1-D work over the batch
+    # is several times faster than over the strided components of [B, 2] points
+    x, y = state.pos[..., 0].contiguous(), state.pos[..., 1].contiguous()
+    me_x, me_y = x[:, 1], y[:, 1]
     a = opt.action
     k = a - actions.num_on_ball  # off-ball move index (negative for on-ball actions)
 
-    # one target per episode, picked from the moves' targets: [B, 8, 2], index k + 1
-    goal = torch.tensor([server.goal_line_x, 0.0], device=me.device).expand_as(me)
-    mates = state.player_pos[:, 1:n_off]
-    opponents = state.player_pos[:, n_off:]
-    targets = [me, me + vel, ball, goal]  # on-ball actions stay put; STAY drifts to a stop
-    for others in (mates, opponents):
-        if others.shape[1] > 0:
-            nearest = _nearest(me, others)
-            targets += [nearest, _away(me, nearest, server)]
-        else:
-            targets += [me, me]
-    index = (k + 1).clamp(0, len(targets) - 1)
-    target = torch.stack(targets, dim=1).gather(1, index[:, None, None].expand(-1, 1, 2))[:, 0]
+    # the reference player of TO/FROM_TEAMMATE (k = 3, 4) and TO/FROM_OPPONENT (5, 6): the
+    # nearest of that side, found in one search over the other players with the other side out
+    others_x, others_y = x[:, 2:], y[:, 2:]  # [B, P - 1] teammates, then opponents
+    if others_x.shape[1] > 0:
+        dist = torch.hypot(others_x - me_x[:, None], others_y - me_y[:, None])
+        is_mate = torch.arange(others_x.shape[1], device=x.device) < n_off - 1  # [P - 1]
+        dist = torch.where((k <= 4)[:, None] == is_mate, dist, math.inf)
+        nearest = dist.argmin(dim=1, keepdim=True)  # [B, 1]
+        ref_x, ref_y = others_x.gather(1, nearest)[:, 0], others_y.gather(1, nearest)[:, 0]
+        away_x, away_y = _away(me_x, me_y, ref_x, ref_y, server)
+        if n_off == 1 or state.num_defense == 0:  # a move to or from nobody stays put
+            found = torch.isfinite(dist.gather(1, nearest))[:, 0]
+            ref_x, ref_y = torch.where(found, ref_x, me_x), torch.where(found, ref_y, me_y)
+            away_x, away_y = torch.where(found, away_x, me_x), torch.where(found, away_y, me_y)
+    else:
+        ref_x = away_x = me_x
+        ref_y = away_y = me_y
+
+    # one target per episode, index k + 1: on-ball actions stay put; STAY drifts to a stop
+    vel = state.vel[:, 1]
+    goal_x = torch.full_like(me_x, server.goal_line_x)
+    cand_x = torch.stack((me_x, me_x + vel[:, 0], x[:, 0], goal_x, ref_x, away_x, ref_x, away_x), 1)
+    cand_y = torch.stack(
+        (me_y, me_y + vel[:, 1], y[:, 0], torch.zeros_like(me_y), ref_y, away_y, ref_y, away_y), 1
+    )
+    index = (k + 1).clamp(0, cand_x.shape[1] - 1)[:, None]  # [B, 1]
+    target = torch.stack((cand_x.gather(1, index)[:, 0], cand_y.gather(1, index)[:, 0]), dim=-1)
     # after a dribble's kick the agent chases the ball
     chase = ((a == 1) | (a == 2)) & opt.released
     target = torch.where(chase[:, None], icpt.point[:, 0], target)
@@ -267,25 +290,22 @@ def agent_plan(
         move_to=target,
         tolerance=torch.where(chase, 0.2, 0.5),
         power=torch.full_like(opt.speed, 100.0),
-        kicks=(a < actions.num_on_ball) & ~opt.released & _agent_has_ball(state, server),
+        kicks=(a < actions.num_on_ball) & ~opt.released & has_ball,
         kick_target=opt.target,
         kick_speed=opt.speed,
     )
 
 
-def _nearest(me: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
-    """``[B, 2]``, ``[B, M, 2]`` -> ``[B, 2]`` the nearest of ``others``."""
-    idx = vec_norm(others - me[:, None]).argmin(dim=1)
-    return others[torch.arange(me.shape[0], device=me.device), idx]
-
-
-def _away(me: torch.Tensor, other: torch.Tensor, server: ServerParams) -> torch.Tensor:
-    """A point ``AWAY_STEP`` m from ``me`` directly away from ``other``, kept on the half field."""
-    away = me - other
-    point = me + away / vec_norm(away).clamp_min(1e-6)[:, None] * AWAY_STEP
-    x = point[:, 0].clamp(0.5, server.goal_line_x - 0.5)
-    y = point[:, 1].clamp(-server.pitch_width / 2 + 0.5, server.pitch_width / 2 - 0.5)
-    return torch.stack((x, y), dim=-1)
+def _away(me_x, me_y, other_x, other_y, server: ServerParams):
+    """The point ``AWAY_STEP`` m from ``me`` directly away from ``other`` (``[B]`` coordinates),
+    kept on the half field."""
+    dx, dy = me_x - other_x, me_y - other_y
+    length = torch.hypot(dx, dy).clamp_min(1e-6)
+    half_width = server.pitch_width / 2 - 0.5
+    return (
+        (me_x + dx / length * AWAY_STEP).clamp(0.5, server.goal_line_x - 0.5),
+        (me_y + dy / length * AWAY_STEP).clamp(-half_width, half_width),
+    )
 
 
 def update_options(
@@ -296,21 +316,23 @@ def update_options(
     server: ServerParams,
     off_ball_cycles: int,
     max_option_cycles: int,
-) -> OptionState:
-    """Advance the options by the cycle just played and stop the ones that ended."""
+) -> tuple[OptionState, torch.Tensor]:
+    """Advance the options by the cycle just played and stop the ones that ended.
+
+    Returns:
+        The options, and ``[B]`` bool: :func:`agent_has_ball` of ``after`` (the next cycle's).
+    """
     on_ball = opt.action < actions.num_on_ball
     released = opt.released | released_now
     cycles = opt.cycles + opt.running.long()
-    anyone_has_it = (
-        vec_norm(after.player_pos - after.ball_pos[:, None]) <= server.kickable_area
-    ).any(1)
-    agent_has_it = _agent_has_ball(after, server)
+    anyone_has_it = after.untouched == 0  # the referee's count restarts when a player has it
+    agent_has_it = agent_has_ball(after, server)
     # on-ball: after the kick, until somebody has the ball; before it, until the agent loses it
     lost = ~released & ~agent_has_it
     on_done = (released & anyone_has_it & ~released_now) | lost
     off_done = (cycles >= off_ball_cycles) | agent_has_it
     ended = torch.where(on_ball, on_done, off_done) | after.done | (cycles >= max_option_cycles)
-    return OptionState(
+    options = OptionState(
         action=opt.action,
         target=opt.target,
         speed=opt.speed,
@@ -319,3 +341,4 @@ def update_options(
         cycles=cycles,
         running=opt.running & ~ended,
     )
+    return options, agent_has_it

@@ -84,12 +84,18 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from envs.hfo.actions import ActionSet, OptionState, agent_plan, begin_options, update_options
+from envs.hfo.actions import (
+    ActionSet,
+    OptionState,
+    agent_has_ball,
+    agent_plan,
+    begin_options,
+    update_options,
+)
 from envs.hfo.behaviors import STYLES, ScriptedTeam, TeamMemory
 from envs.hfo.behaviors.team import TeammateSpec
-from envs.hfo.features import PRESET_FEATURE_SETS, compute_features, num_features
+from envs.hfo.features import PRESET_FEATURE_SETS, num_features, player_features
 from envs.hfo.params import HFOConfig
-from envs.hfo.physics import vec_norm
 from envs.hfo.simulator import HFOSimulator
 from envs.hfo.skills import intercept
 from envs.hfo.state import Status, WorldState
@@ -185,6 +191,7 @@ class HFOEnv(EnvBase):
         )
         self._last = self._start.select("observation", "teammates").clone()
         self._restarts: _Restarts | None = None  # the next starts of the last step's ended
+        self._ball_memo: tuple[WorldState | None, torch.Tensor | None] = (None, None)
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
@@ -255,7 +262,7 @@ class HFOEnv(EnvBase):
         self.teammate_types = teammate_types.to(self.device)
 
     def legal_mask(self) -> torch.Tensor:  # [B, A]
-        return self.actions.legal_mask(self._agent_has_ball(self.sim.state))
+        return self.actions.legal_mask(self._has_ball(self.sim.state))
 
     # ------------------------------------------------------------------ torchrl API
     def _set_seed(self, seed: int | None) -> None:
@@ -295,8 +302,9 @@ class HFOEnv(EnvBase):
         deciding = ~state.done if self.mode == "sync" else self._decide & ~state.done
         action, illegal = self._check_actions(state, action, deciding)
         start = self._start
+        rows = deciding.nonzero().squeeze(1)  # [K]: row copies beat a masked where over [B, F]
         for key in ("observation", "teammates"):
-            start.set(key, torch.where(deciding[:, None], self._last.get(key), start.get(key)))
+            start.set(key, start.get(key).index_copy(0, rows, self._last.get(key)[rows]))
         start.set("action", torch.where(deciding, action, start.get("action")))
         start.set("reward", torch.where(deciding[:, None], 0.0, start.get("reward")))
         start.set("cycles", torch.where(deciding[:, None], 0, start.get("cycles")))
@@ -337,7 +345,7 @@ class HFOEnv(EnvBase):
                     f"illegal actions in episodes {bad}: on-ball actions (0..{last_on_ball}) need "
                     "the ball in reach, off-ball moves need it out of reach; see 'action_mask'"
                 )
-            fallback = torch.where(self._agent_has_ball(state), 1, self.actions.num_on_ball)
+            fallback = torch.where(self._has_ball(state), 1, self.actions.num_on_ball)
             action = torch.where(illegal, fallback, action)
         return action, illegal
 
@@ -354,9 +362,10 @@ class HFOEnv(EnvBase):
         was_done = state.done
         cycles = torch.zeros(self.num_envs, dtype=torch.int64, device=self.device)
         ended = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        has_ball = self._has_ball(state)
         while bool(opt.running.any()):
             icpt = intercept(state, self.server)
-            agent = agent_plan(state, opt, self.actions, icpt, self.server)
+            agent = agent_plan(state, opt, self.actions, icpt, self.server, has_ball)
             commands, new_memory, released = self.team.act_with_agent(
                 state, memory, self.teammate_types, icpt, agent
             )
@@ -368,7 +377,7 @@ class HFOEnv(EnvBase):
                 new_memory = new_memory.where(frozen, memory)
             cycles += opt.running.long()
             was_running = opt.running
-            opt = update_options(
+            opt, has_ball = update_options(
                 new_state,
                 opt,
                 released,
@@ -382,6 +391,7 @@ class HFOEnv(EnvBase):
             if stop_at_first and bool(ended.any()):
                 break
         self.sim.state, self.memory, self._opt = state, memory, opt
+        self._ball_memo = (state, has_ball)
         finished = state.done & ~was_done
         goal = state.status == Status.GOAL
         reward = CYCLE_REWARD * cycles.float()
@@ -389,8 +399,12 @@ class HFOEnv(EnvBase):
         reward = reward + torch.where(finished & ~goal, LOSS_REWARD, 0.0)
         return reward, cycles, ended | state.done
 
-    def _agent_has_ball(self, state: WorldState) -> torch.Tensor:
-        return vec_norm(state.player_pos[:, 0] - state.ball_pos) <= self.server.kickable_area
+    def _has_ball(self, state: WorldState) -> torch.Tensor:
+        """``[B]`` bool, :func:`agent_has_ball` of ``state``, computed once per state (the
+        step, the mask, the observation and the next cycle all ask)."""
+        if self._ball_memo[0] is not state:
+            self._ball_memo = (state, agent_has_ball(state, self.server))
+        return self._ball_memo[1]
 
     def _refresh_features(
         self,
@@ -402,17 +416,19 @@ class HFOEnv(EnvBase):
         and keep the others' from the last call (async mode: an episode that is not deciding
         has its action ignored, so its features can wait). The features of ``restarts``' start
         states are computed in the same pass and kept in it."""
+        pos, body = state.player_pos, state.body  # all the features read
         if refresh is None or not hasattr(self, "_features"):
-            idx, part = None, state
+            idx = None
         else:
             idx = refresh.nonzero().squeeze(1)
-            part = state.index(idx)
-        n = part.batch_size
+            pos, body = pos[idx], body[idx]
+        n = pos.shape[0]
         if restarts is not None:
-            part = WorldState.cat((part, restarts.state))
-        if part.batch_size == 0:
+            pos = torch.cat((pos, restarts.state.player_pos))
+            body = torch.cat((body, restarts.state.body))
+        if pos.shape[0] == 0:
             return
-        feats = compute_features(part, self.feature_set, self.server)
+        feats = player_features(pos, body, state.num_offense, self.feature_set, self.server)
         normalized, raw = feats.normalized[:n], feats.raw[:n]
         if restarts is not None:
             restarts.features = (feats.normalized[n:], feats.raw[n:])
@@ -432,7 +448,7 @@ class HFOEnv(EnvBase):
     ) -> TensorDict:
         """The observation of ``state``, with the features :meth:`_refresh_features` keeps."""
         normalized, raw = self._features
-        has_ball = self._agent_has_ball(state)
+        has_ball = self._has_ball(state)
         n_off = state.num_offense
         mates = torch.cat(
             (state.player_pos[:, 1:n_off], state.body[:, 1:n_off, None]), dim=-1

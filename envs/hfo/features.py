@@ -28,12 +28,13 @@ the distance to the closest opponent is that maximum and the open angles are who
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import torch
 
-from envs.hfo.geometry import PASS_CONE, goal_opening_angle, pass_opening_angle
+from envs.hfo.geometry import PASS_CONE, goal_and_pass_angles
 from envs.hfo.params import ServerParams
 from envs.hfo.state import WorldState
 
@@ -50,6 +51,7 @@ __all__ = [
     "get_feature_set",
     "normalize",
     "num_features",
+    "player_features",
 ]
 
 AGENT_FIELDS = ("x", "y", "orientation", "goal_angle", "opponent_dist")
@@ -178,9 +180,32 @@ def normalize(
     server: ServerParams | None = None,
 ) -> torch.Tensor:
     """Raw features ``[..., F]`` -> ``[..., F]`` in [-1, 1], clamped (HFO's normalisation)."""
-    low, high = feature_bounds(feature_set, num_teammates, server)
-    low, high = low.to(raw), high.to(raw)
-    return (2.0 * (raw - low) / (high - low) - 1.0).clamp(-1.0, 1.0)
+    spec = get_feature_set(feature_set)
+    _, scale, offset = _layout(spec, num_teammates, server or ServerParams(), raw.device)
+    return torch.addcmul(offset.to(raw.dtype), raw, scale.to(raw.dtype)).clamp(-1.0, 1.0)
+
+
+#: The per-player quantities :func:`player_features` computes, in the order it stacks them.
+_QUANTITIES = ("x", "y", "orientation", "goal_angle", "opponent_dist", "pass_angle")
+
+
+@functools.lru_cache(maxsize=64)
+def _layout(
+    spec: FeatureSet, num_teammates: int, server: ServerParams, device: torch.device
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Where each feature comes from in the stacked ``[B, quantities x (1 + T)]`` values
+    (``[F]`` long), and the scale and offset that normalise it (each ``[F]``)."""
+    slots = 1 + num_teammates  # the agent, then the teammates nearest first
+    columns = [_QUANTITIES.index(f) * slots for f in spec.agent_fields]
+    for i in range(num_teammates):
+        columns += [_QUANTITIES.index(f) * slots + 1 + i for f in spec.teammate_fields]
+    low, high = feature_bounds(spec, num_teammates, server)
+    scale = 2.0 / (high - low)
+    return (
+        torch.tensor(columns, dtype=torch.long, device=device),
+        scale.to(device),
+        (-1.0 - low * scale).to(device),
+    )
 
 
 def compute_features(
@@ -196,51 +221,48 @@ def compute_features(
     Returns:
         :class:`Features` with ``F = num_features(feature_set, num_offense - 1)`` columns.
     """
+    return player_features(state.player_pos, state.body, state.num_offense, feature_set, server)
+
+
+def player_features(
+    player_pos: torch.Tensor,
+    body: torch.Tensor,
+    num_offense: int,
+    feature_set: str | FeatureSet = "paper",
+    server: ServerParams | None = None,
+) -> Features:
+    """:func:`compute_features` from the players' positions ``[B, P, 2]`` and body directions
+    ``[B, P]`` alone (offense first), the only parts of the state the features read."""
     spec = get_feature_set(feature_set)
     server = server or ServerParams()
-    num_teammates = state.num_offense - 1
-    offense = state.player_pos[:, : state.num_offense]  # [B, 1 + T, 2]
-    opponents = state.player_pos[:, state.num_offense :]  # [B, O, 2]
-    agent = offense[:, 0]  # [B, 2]
+    num_teammates = num_offense - 1
+    # batch-last, [P, B] each (see geometry.open_angles: several times faster on CPU)
+    x, y = player_pos[..., 0].t().contiguous(), player_pos[..., 1].t().contiguous()
+    body = body.t()
+    opp_x, opp_y = x[num_offense:], y[num_offense:]  # [O, B]
 
-    # teammates by distance from the agent (a stable sort keeps ties in index order)
-    rel = offense[:, 1:] - agent[:, None]  # [B, T, 2]
-    _, order = torch.sort(torch.hypot(rel[..., 0], rel[..., 1]), dim=1, stable=True)  # [B, T]
-    teammate_order = order + 1
-    body = state.body[:, : state.num_offense]  # [B, 1 + T]
-    mates = offense.gather(1, teammate_order[..., None].expand(-1, -1, 2))  # [B, T, 2]
-    mates_body = body.gather(1, teammate_order)  # [B, T]
-    points = torch.cat((agent[:, None], mates), dim=1)  # [B, 1 + T, 2] agent, then teammates
-
-    goal = goal_opening_angle(points, opponents, server)  # [B, 1 + T]
-    if opponents.shape[1] > 0:
-        diff = points[:, :, None] - opponents[:, None]  # [B, 1 + T, O, 2]
-        opp_dist = torch.hypot(diff[..., 0], diff[..., 1]).amin(dim=-1)  # [B, 1 + T]
+    # the agent, then its teammates by distance from it (a stable sort keeps ties in index order)
+    if num_teammates > 1:
+        mate_dist = torch.hypot(x[1:num_offense] - x[:1], y[1:num_offense] - y[:1])  # [T, B]
+        order = torch.sort(mate_dist, dim=0, stable=True)[1] + 1  # [T, B]
+        order = torch.cat((torch.zeros_like(order[:1]), order))  # [1 + T, B]
+        x, y, body = x.gather(0, order), y.gather(0, order), body.gather(0, order)
+        teammate_order = order[1:].t()
     else:
-        max_dist = _field_ranges(server)["opponent_dist"][1]
-        opp_dist = torch.full(points.shape[:2], max_dist, dtype=points.dtype, device=points.device)
-    pass_angle = pass_opening_angle(agent, mates, opponents)  # [B, T]
+        batch = x.shape[1]
+        teammate_order = torch.ones(batch, num_teammates, dtype=torch.long, device=x.device)
+        x, y, body = x[:num_offense], y[:num_offense], body[:num_offense]  # [1 + T, B]
 
-    agent_values = {
-        "x": agent[:, 0],
-        "y": agent[:, 1],
-        "orientation": body[:, 0],
-        "goal_angle": goal[:, 0],
-        "opponent_dist": opp_dist[:, 0],
-    }  # each [B]
-    mate_values = {
-        "x": mates[..., 0],
-        "y": mates[..., 1],
-        "orientation": mates_body,
-        "goal_angle": goal[:, 1:],
-        "opponent_dist": opp_dist[:, 1:],
-        "pass_angle": pass_angle,
-    }  # each [B, T]
-    dtype, batch = points.dtype, state.batch_size
-    head = [agent_values[f].to(dtype)[:, None] for f in spec.agent_fields]  # [B, 1] each
-    block = [mate_values[f].to(dtype)[..., None] for f in spec.teammate_fields]  # [B, T, 1] each
-    block = torch.cat(block, dim=-1) if block else points.new_zeros(batch, num_teammates, 0)
-    raw = torch.cat((*head, block.flatten(1)), dim=1)  # [B, A + T K], teammate-major
+    goal, pass_angle, dist = goal_and_pass_angles(x, y, opp_x, opp_y, server)
+    if opp_x.shape[0] > 0:
+        opp_dist = dist.amin(dim=0)  # [1 + T, B]
+    else:
+        opp_dist = torch.full_like(x, _field_ranges(server)["opponent_dist"][1])
+    pass_angle = torch.cat((torch.zeros_like(goal[:1]), pass_angle))  # [1 + T, B]
+    values = torch.stack((x, y, body.to(x.dtype), goal, opp_dist, pass_angle))  # _QUANTITIES
+    columns = _layout(spec, num_teammates, server, x.device)[0]
+    # [F, B] -> [B, F]: the agent's fields, then teammate-major
+    raw = values.flatten(0, 1).index_select(0, columns).t().contiguous()
     return Features(
         raw=raw,
         normalized=normalize(raw, spec, num_teammates, server),

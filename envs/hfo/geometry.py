@@ -24,7 +24,9 @@ __all__ = [
     "ball_travel",
     "cycles_to_travel",
     "direction_deg",
+    "goal_and_pass_angles",
     "goal_opening_angle",
+    "open_angles",
     "pass_opening_angle",
     "widest_gap",
 ]
@@ -32,6 +34,7 @@ __all__ = [
 BLOCK_RADIUS = 0.5425  # m, half-width of the cone an opponent blocks (HFO feature extractor)
 PASS_CONE = 45.0  # deg, half-width of the cone searched for a pass
 _DEG = 180.0 / math.pi
+_FAR = 1e6  # deg, beyond any range: what the open-angle arithmetic uses for "out of the way"
 
 
 def direction_deg(v: torch.Tensor) -> torch.Tensor:
@@ -88,29 +91,83 @@ def widest_gap(
     Returns:
         ``[...]`` width of the widest free gap (0 when everything is blocked).
     """
-    lo_, hi_ = lo.unsqueeze(-1), hi.unsqueeze(-1)
-    start = torch.minimum(torch.maximum(block_lo, lo_), hi_)
-    start = torch.where(block_lo > block_hi, hi_, start)  # an empty interval must not split a gap
-    end = torch.minimum(torch.maximum(block_hi, start), hi_)
-    start, order = start.sort(dim=-1)
-    end = end.gather(-1, order)
-    covered = torch.cummax(torch.cat((lo_, end), dim=-1), dim=-1).values  # [..., M + 1]
-    gaps = (start - covered[..., :-1]).clamp_min(0.0)  # before each interval
-    last = (hi - covered[..., -1]).clamp_min(0.0)
-    return torch.maximum(gaps.amax(dim=-1), last) if gaps.shape[-1] else last
+    return _widest_gap(lo, hi, block_lo.movedim(-1, 0), block_hi.movedim(-1, 0))
 
 
-def _blocks(origin: torch.Tensor, opponents: torch.Tensor, reference: torch.Tensor):
-    """Opponents' blocked intervals seen from ``origin``, relative to ``reference`` (deg).
-
-    origin ``[..., Q, 2]``, opponents ``[..., O, 2]`` (broadcast against Q), reference ``[..., Q]``.
-    Returns ``(lo, hi, dist)``, each ``[..., Q, O]``.
+def _widest_gap(
+    lo: torch.Tensor, hi: torch.Tensor, block_lo: torch.Tensor, block_hi: torch.Tensor
+) -> torch.Tensor:
+    """:func:`widest_gap` with the intervals first, ``[M, ...]``: sorted by start, then swept
+    in order (M is a handful of opponents), each gap running from what the intervals before it
+    cover to its start. The batch is innermost: on CPU, broadcasting over small trailing
+    dimensions is several times slower.
     """
-    rel = opponents.unsqueeze(-3) - origin.unsqueeze(-2)  # [..., Q, O, 2]
-    dist = torch.hypot(rel[..., 0], rel[..., 1])
-    centre = wrap_deg(direction_deg(rel) - reference.unsqueeze(-1))
+    start = torch.clamp(block_lo, lo, hi)  # [M, ...]
+    start = torch.where(block_lo > block_hi, hi, start)  # an empty interval must not split a gap
+    end = torch.maximum(torch.clamp(block_hi, lo, hi), start)
+    start, order = start.sort(dim=0)
+    end = end.gather(0, order)
+    covered, widest = lo, torch.zeros_like(lo)  # [...]
+    for i in range(start.shape[0]):
+        widest = torch.maximum(widest, start[i] - covered)
+        covered = torch.maximum(covered, end[i])
+    return torch.maximum(widest, hi - covered)
+
+
+def open_angles(
+    origin_x: torch.Tensor,
+    origin_y: torch.Tensor,
+    reference: torch.Tensor,
+    lo: torch.Tensor,
+    hi: torch.Tensor,
+    opponents_x: torch.Tensor,
+    opponents_y: torch.Tensor,
+    reach: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The widest free angle (deg) in ``[lo, hi]`` (relative to ``reference``) seen from each
+    origin, blocked by the opponents (each within ``atan(BLOCK_RADIUS / d)`` of its own
+    direction), and only by those nearer than ``reach`` where it is given.
+
+    Batch-last layout: coordinates come as separate x and y tensors with the B episodes
+    innermost (on CPU, broadcasting over the strided components of ``[..., 2]`` points, or over
+    small trailing dimensions, is several times slower).
+
+    Args:
+        origin_x, origin_y, reference, lo, hi: ``[Q, B]`` (m, m, deg, deg, deg).
+        opponents_x, opponents_y: ``[O, B]`` m.
+        reach: ``[Q, B]`` m, or None (every opponent blocks).
+
+    Returns:
+        ``(angle [Q, B], distance [O, Q, B])``: the free angle, and each opponent's distance
+        from each origin.
+    """
+    dx = opponents_x.unsqueeze(1) - origin_x  # [O, Q, B]
+    dy = opponents_y.unsqueeze(1) - origin_y
+    dist = torch.hypot(dx, dy)
+    centre = wrap_deg(torch.atan2(dy, dx) * _DEG - reference)
+    if reach is not None:  # an opponent at or beyond the reach moves far out of the range
+        centre = centre + (dist >= reach) * _FAR
     half = torch.atan(BLOCK_RADIUS / dist.clamp_min(1e-6)) * _DEG
-    return centre - half, centre + half, dist
+    return _widest_gap(lo, hi, centre - half, centre + half), dist
+
+
+def _goal_range(
+    x: torch.Tensor, y: torch.Tensor, server: ServerParams
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Seen from points ``(x, y)`` (each ``[...]``): the direction of the attacked goal's centre
+    and the posts' directions relative to it, lower one first: ``(centre, lo, hi)`` in deg."""
+    gx = server.goal_line_x - x
+    half = server.goal_half_width
+    top = torch.atan2(half - y, gx) * _DEG
+    bottom = torch.atan2(-half - y, gx) * _DEG
+    centre = torch.atan2(-y, gx) * _DEG
+    lo, hi = wrap_deg(bottom - centre), wrap_deg(top - centre)
+    return centre, torch.minimum(lo, hi), torch.maximum(lo, hi)
+
+
+def _xy_last(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``[B, Q, 2]`` -> the x and y components batch-last, each ``[Q, B]`` and contiguous."""
+    return points[..., 0].t().contiguous(), points[..., 1].t().contiguous()
 
 
 def goal_opening_angle(
@@ -125,14 +182,9 @@ def goal_opening_angle(
     Returns:
         ``[B, Q]`` in [0, 180).
     """
-    server = server or ServerParams()
-    post = torch.tensor([server.goal_line_x, server.goal_half_width], device=points.device)
-    top = direction_deg(post - points)  # [B, Q]
-    bottom = direction_deg(post * torch.tensor([1.0, -1.0], device=points.device) - points)
-    centre = direction_deg(torch.tensor([server.goal_line_x, 0.0], device=points.device) - points)
-    lo, hi = wrap_deg(bottom - centre), wrap_deg(top - centre)
-    block_lo, block_hi, _ = _blocks(points, opponents, centre)
-    return widest_gap(torch.minimum(lo, hi), torch.maximum(lo, hi), block_lo, block_hi)
+    x, y = _xy_last(points)
+    centre, lo, hi = _goal_range(x, y, server or ServerParams())
+    return open_angles(x, y, centre, lo, hi, *_xy_last(opponents))[0].t()
 
 
 def pass_opening_angle(
@@ -147,13 +199,47 @@ def pass_opening_angle(
     Returns:
         ``[B, T]`` in [0, 90].
     """
-    origin = passer.unsqueeze(-2).expand_as(receivers)  # [B, T, 2]
-    to_receiver = receivers - origin
-    reference = direction_deg(to_receiver)  # [B, T]
-    receiver_dist = torch.hypot(to_receiver[..., 0], to_receiver[..., 1])
-    block_lo, block_hi, dist = _blocks(origin, opponents, reference)  # [B, T, O]
-    nearer = dist < receiver_dist.unsqueeze(-1)
-    block_lo = torch.where(nearer, block_lo, math.inf)  # an empty interval
-    block_hi = torch.where(nearer, block_hi, -math.inf)
-    cone = torch.full_like(reference, PASS_CONE)
-    return widest_gap(-cone, cone, block_lo, block_hi)
+    origin_x, origin_y = _xy_last(passer.unsqueeze(-2).expand_as(receivers))
+    rx, ry = _xy_last(receivers)
+    to_x, to_y = rx - origin_x, ry - origin_y
+    cone = torch.full_like(to_x, PASS_CONE)
+    reference, reach = torch.atan2(to_y, to_x) * _DEG, torch.hypot(to_x, to_y)
+    opp_x, opp_y = _xy_last(opponents)
+    return open_angles(origin_x, origin_y, reference, -cone, cone, opp_x, opp_y, reach)[0].t()
+
+
+def goal_and_pass_angles(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    opponents_x: torch.Tensor,
+    opponents_y: torch.Tensor,
+    server: ServerParams | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`goal_opening_angle` of Q players and :func:`pass_opening_angle` from the first to
+    each of the others, in one :func:`open_angles` pass (what the agent's features need).
+    Batch-last, as :func:`open_angles`.
+
+    Args:
+        x, y: ``[Q, B]`` the passer first, then the receivers.
+        opponents_x, opponents_y: ``[O, B]``.
+
+    Returns:
+        ``(goal [Q, B], pass [Q - 1, B], distance [O, Q, B])``: the goal opening angles, the
+        pass opening angles and each opponent's distance from each player.
+    """
+    q = x.shape[0]
+    centre, goal_lo, goal_hi = _goal_range(x, y, server or ServerParams())
+    to_x, to_y = x[1:] - x[:1], y[1:] - y[:1]  # [Q - 1, B] passer to receivers
+    cone = torch.full_like(to_x, PASS_CONE)
+    everyone = torch.full_like(x, math.inf)  # goal angles: every opponent blocks
+    angle, dist = open_angles(
+        torch.cat((x, x[:1].expand_as(to_x))),  # [2Q - 1, B]: goal rows, then pass rows
+        torch.cat((y, y[:1].expand_as(to_y))),
+        torch.cat((centre, torch.atan2(to_y, to_x) * _DEG)),
+        torch.cat((goal_lo, -cone)),
+        torch.cat((goal_hi, cone)),
+        opponents_x,
+        opponents_y,
+        torch.cat((everyone, torch.hypot(to_x, to_y))),
+    )
+    return angle[:q], angle[q:], dist[:, :q]

@@ -12,6 +12,7 @@ from envs.hfo.geometry import (
     ball_path,
     ball_travel,
     cycles_to_travel,
+    goal_and_pass_angles,
     goal_opening_angle,
     pass_opening_angle,
     widest_gap,
@@ -53,6 +54,29 @@ def gap(lo: float, hi: float, intervals: list[tuple[float, float]]) -> float:
 )
 def test_widest_gap_hand_made_intervals(intervals, expected):
     assert gap(-45.0, 45.0, intervals) == pytest.approx(expected, abs=1e-5)
+
+
+def brute_force_gap(lo: float, hi: float, intervals: list[tuple[float, float]]) -> float:
+    """The widest gap by walking a fine grid of the range: a point is free if no non-empty
+    interval holds it (intervals are closed; a free run's width is its extent)."""
+    steps = 4000
+    points = [lo + (hi - lo) * i / steps for i in range(steps + 1)]
+    free = [not any(a <= p <= b for a, b in intervals if a <= b) for p in points]
+    widest = run = 0.0
+    for i in range(1, len(points)):
+        run = run + (points[i] - points[i - 1]) if free[i] and free[i - 1] else 0.0
+        widest = max(widest, run)
+    return widest
+
+
+def test_widest_gap_matches_a_brute_force_walk():
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(60):
+        m = int(torch.randint(0, 6, (1,), generator=gen))
+        ends = torch.rand(m, 2, generator=gen) * 120.0 - 60.0  # some empty (lo > hi)
+        intervals = [(float(a), float(b)) for a, b in ends]
+        expected = brute_force_gap(-45.0, 45.0, intervals)
+        assert gap(-45.0, 45.0, intervals) == pytest.approx(expected, abs=0.1), intervals
 
 
 def test_widest_gap_is_batched():
@@ -201,3 +225,22 @@ def test_cycles_to_travel_is_inf_beyond_reach():
     assert math.isinf(out[1]) and math.isinf(out[2])
     assert cycles_to_travel(torch.tensor([0.0]), torch.tensor([1.0]), DECAY).isinf().all()
     assert cycles_to_travel(torch.tensor([1.0]), torch.tensor([0.0]), DECAY).tolist() == [0.0]
+
+
+def test_fused_goal_and_pass_angles_equal_the_separate_ones():
+    gen = torch.Generator().manual_seed(1)
+    players = torch.rand(500, 4, 2, generator=gen) * torch.tensor([60.0, 76.0]) - torch.tensor(
+        [5.0, 38.0]
+    )  # [B, 4, 2]: a passer and three receivers, anywhere near the half field
+    opponents = torch.rand(500, 5, 2, generator=gen) * torch.tensor([60.0, 76.0]) - torch.tensor(
+        [5.0, 38.0]
+    )
+    x, y = players[..., 0].t().contiguous(), players[..., 1].t().contiguous()  # [Q, B]
+    ox, oy = opponents[..., 0].t().contiguous(), opponents[..., 1].t().contiguous()
+    goal, passes, dist = goal_and_pass_angles(x, y, ox, oy)
+    assert torch.allclose(goal.t(), goal_opening_angle(players, opponents), atol=1e-4)
+    assert torch.allclose(
+        passes.t(), pass_opening_angle(players[:, 0], players[:, 1:], opponents), atol=1e-4
+    )
+    expected = (players[:, :, None] - opponents[:, None]).norm(dim=-1)  # [B, Q, O]
+    assert torch.allclose(dist.permute(2, 1, 0), expected, atol=1e-4)
