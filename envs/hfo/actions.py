@@ -30,12 +30,12 @@ Every option also stops after ``max_option_cycles``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
 import torch
 
-from envs.hfo.geometry import direction_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm, vec_norm2
 from envs.hfo.skills import AgentPlan, Intercept, kick_margins, kick_speed_for_arrival
@@ -58,6 +58,7 @@ SHORT_DRIBBLE = 3.0  # m
 LONG_DRIBBLE = 10.0  # m
 PASS_ARRIVAL = 1.2  # m/cycle at the receiver
 AWAY_STEP = 5.0  # m, how far an "away from" move aims
+_FAR = 1e9  # m, puts a player out of a nearest-player search
 OFF_BALL_NAMES = (
     "STAY",
     "TO_BALL",
@@ -88,10 +89,27 @@ class ActionSet:
         passes = [f"PASS{i}" for i in range(self.num_teammates)]
         return ["SHOOT", "SHORT_DRIBBLE", "LONG_DRIBBLE", *passes, *OFF_BALL_NAMES]
 
-    def legal_mask(self, has_ball: torch.Tensor) -> torch.Tensor:
-        """``[B]`` bool -> ``[B, A]`` bool: on-ball actions with the ball, off-ball without."""
-        on = torch.arange(self.num_actions, device=has_ball.device) < self.num_on_ball
-        return torch.where(has_ball[:, None], on[None], ~on[None])
+    def legal_mask(
+        self, has_ball: torch.Tensor, deciding: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """``[B]`` bool -> ``[B, A]`` bool: on-ball actions with the ball, off-ball without;
+        every action for the episodes not ``deciding`` (``[B]`` bool, when given)."""
+        row = has_ball.long()  # 0: off-ball moves, 1: on-ball actions, 2: anything
+        if deciding is not None:
+            row = torch.where(deciding, row, 2)
+        return _mask_rows(self.num_on_ball, self.num_actions, has_ball.device).index_select(0, row)
+
+    def is_legal(self, action: torch.Tensor, has_ball: torch.Tensor) -> torch.Tensor:
+        """``[B]`` long, ``[B]`` bool -> ``[B]`` bool: the action is legal (as ``legal_mask``)."""
+        in_range = (action >= 0) & (action < self.num_actions)
+        return in_range & ((action < self.num_on_ball) == has_ball)
+
+
+@functools.lru_cache(maxsize=16)
+def _mask_rows(num_on_ball: int, num_actions: int, device: torch.device) -> torch.Tensor:
+    """``[3, A]`` bool: the legal actions off the ball, on it, and all of them."""
+    on = torch.arange(num_actions, device=device) < num_on_ball
+    return torch.stack((~on, on, torch.ones_like(on)))
 
 
 @dataclass(frozen=True)
@@ -126,11 +144,14 @@ class OptionState:
         return dataclasses.replace(self, running=self.running & ~mask)
 
 
-def teammate_order(state: WorldState) -> torch.Tensor:
-    """``[B, T]`` offense indices of the agent's teammates, nearest first (ties by index)."""
-    n_off = state.num_offense
-    mates = state.player_pos[:, 1:n_off]  # [B, T, 2]
-    dist = vec_norm(mates - state.player_pos[:, :1])
+def teammate_order(offense: torch.Tensor) -> torch.Tensor:
+    """``[H, 1 + T, 2]`` offense positions (the agent first) -> ``[H, T]`` offense indices of the
+    agent's teammates, nearest first (ties by index)."""
+    if offense.shape[1] <= 2:  # one teammate (or none): nothing to sort
+        return torch.ones(
+            offense.shape[0], offense.shape[1] - 1, dtype=torch.long, device=offense.device
+        )
+    dist = vec_norm(offense[:, 1:] - offense[:, :1])
     return dist.argsort(dim=1, stable=True) + 1
 
 
@@ -157,30 +178,31 @@ def begin_options(
     batch, dev = state.batch_size, state.device
     n_off = state.num_offense
     old = OptionState.idle(batch, dev) if previous is None else previous
-    target, speed = old.target.clone(), old.speed.clone()
+    target, speed = old.target, old.speed
     which = torch.ones_like(action, dtype=torch.bool) if which is None else which
     receiver = torch.where(which, -1, old.receiver)
-    ball = state.ball_pos
-    opponents = state.player_pos[:, n_off:]
 
-    def rows(condition: torch.Tensor) -> torch.Tensor:
-        return (which & condition).nonzero().squeeze(1)
-
-    kicking = rows(action <= 2)  # shots and dribbles: one search over their candidate kicks
+    # the kicks of the chosen on-ball actions, searched on their rows only ([H] long each)
+    kicking = (which & (action <= 2)).nonzero().squeeze(1)  # shots and dribbles: one search
     if kicking.numel() > 0:
-        target[kicking], speed[kicking] = _best_kicks(
-            ball[kicking], opponents[kicking], action[kicking], server
+        pos = state.pos[kicking]  # [H, N, 2]: the ball, then the players
+        kick_target, kick_speed = _best_kicks(
+            pos[:, 0], pos[:, 1 + n_off :], action[kicking], server
         )
-    passing = rows((action >= 3) & (action < actions.num_on_ball))
+        target = target.index_put((kicking,), kick_target)
+        speed = speed.index_put((kicking,), kick_speed)
+    passing = (which & (action >= 3) & (action < actions.num_on_ball)).nonzero().squeeze(1)
     if passing.numel() > 0:
-        order = teammate_order(state)[passing]  # [H, T]
-        mate = order.gather(1, (action[passing] - 3)[:, None])[:, 0]
-        mate_pos = state.player_pos[passing, mate]
-        target[passing] = mate_pos
-        speed[passing] = kick_speed_for_arrival(
-            vec_norm(mate_pos - ball[passing]), PASS_ARRIVAL, server
+        pos = state.pos[passing]  # [H, N, 2]
+        order = teammate_order(pos[:, 1 : 1 + n_off])  # [H, T]
+        mate = order.gather(1, (action[passing] - 3)[:, None])  # [H, 1] offense index
+        mate_pos = pos.gather(1, (mate + 1)[..., None].expand(-1, 1, 2))[:, 0]  # [H, 2]
+        target = target.index_put((passing,), mate_pos)
+        speed = speed.index_put(
+            (passing,),
+            kick_speed_for_arrival(vec_norm(mate_pos - pos[:, 0]), PASS_ARRIVAL, server),
         )
-        receiver[passing] = mate
+        receiver = receiver.index_put((passing,), mate[:, 0])
     return OptionState(
         action=torch.where(which, action, old.action),
         target=target,
@@ -201,17 +223,11 @@ def _best_kicks(ball, opponents, kind, server: ServerParams):
     direction plus a little safety, inside the half field. Dribble rows are padded to the shots'
     candidate count with candidates that are never chosen.
     """
-    H, dev = ball.shape[0], ball.device
-    C, D = SHOT_TARGETS, DRIBBLE_DIRECTIONS
+    shot_targets, turns, turn_score, is_direction = _kick_candidates(server, ball.device)
+    H, C = ball.shape[0], turns.shape[0]
     shot = kind == 0  # [H]
-    half = server.goal_half_width - 0.5
-    ys = torch.linspace(-half, half, C, device=dev)
-    shot_targets = torch.stack((torch.full_like(ys, server.goal_line_x + 1.0), ys), -1)  # [C, 2]
-
     length = torch.where(kind == 1, SHORT_DRIBBLE, LONG_DRIBBLE)  # [H]
-    goal_dir = direction_deg(torch.tensor([server.goal_line_x, 0.0], device=dev) - ball)  # [H]
-    turns = torch.linspace(-180.0, 180.0, D + 1, device=dev)[:-1]  # [D]
-    turns = torch.cat((turns, turns[:1].expand(C - D)))  # [C], the padding never chosen
+    goal_dir = torch.atan2(-ball[:, 1], server.goal_line_x - ball[:, 0]) * (180.0 / math.pi)
     rad = torch.deg2rad(goal_dir[:, None] + turns)  # [H, C]
     dribble_targets = (
         ball[:, None] + torch.stack((rad.cos(), rad.sin()), -1) * length[:, None, None]
@@ -225,12 +241,25 @@ def _best_kicks(ball, opponents, kind, server: ServerParams):
 
     x, y = targets[..., 0], targets[..., 1]
     inside = (x > 1.0) & (x < server.goal_line_x - 1.0) & (y.abs() < server.pitch_width / 2 - 1.0)
-    inside &= torch.arange(C, device=dev) < D
     dribble_score = torch.where(
-        inside, torch.cos(torch.deg2rad(turns)) + 0.1 * (-margin).clamp(max=5.0), -math.inf
+        inside & is_direction, turn_score + 0.1 * (-margin).clamp(max=5.0), -math.inf
     )
     best = torch.where(shot[:, None], -margin, dribble_score).argmax(dim=1)  # [H]
-    return targets[torch.arange(H, device=dev), best], speed
+    return targets.gather(1, best[:, None, None].expand(H, 1, 2))[:, 0], speed
+
+
+@functools.lru_cache(maxsize=16)
+def _kick_candidates(server: ServerParams, device: torch.device):
+    """The kick search's fixed candidates, ``C = SHOT_TARGETS`` of each: the shots' targets
+    ``[C, 2]``; the dribbles' turns off the goal direction ``[C]`` (deg), the score of each turn
+    ``[C]`` and which of the C are real directions (``[C]`` bool; the rest pad to C)."""
+    C, D = SHOT_TARGETS, DRIBBLE_DIRECTIONS
+    half = server.goal_half_width - 0.5
+    ys = torch.linspace(-half, half, C, device=device)
+    shot_targets = torch.stack((torch.full_like(ys, server.goal_line_x + 1.0), ys), -1)
+    turns = torch.linspace(-180.0, 180.0, D + 1, device=device)[:-1]  # [D] deg
+    turns = torch.cat((turns, turns[:1].expand(C - D)))  # [C], padded
+    return shot_targets, turns, torch.cos(torch.deg2rad(turns)), torch.arange(C, device=device) < D
 
 
 def agent_plan(
@@ -249,45 +278,47 @@ def agent_plan(
         has_ball: ``[B]`` bool, :func:`agent_has_ball` of ``state``.
     """
     n_off = state.num_offense
-    # x and y apart and contiguous, [B, N] each (ball, then the players): 1-D work over the batch
+    # batch-last x and y, [N, B] each (the ball, then the players): on CPU, work over [B] rows
     # is several times faster than over the strided components of [B, 2] points
-    x, y = state.pos[..., 0].contiguous(), state.pos[..., 1].contiguous()
-    me_x, me_y = x[:, 1], y[:, 1]
+    x, y = state.pos[..., 0].t().contiguous(), state.pos[..., 1].t().contiguous()
+    me_x, me_y = x[1], y[1]
     a = opt.action
     k = a - actions.num_on_ball  # off-ball move index (negative for on-ball actions)
 
     # the reference player of TO/FROM_TEAMMATE (k = 3, 4) and TO/FROM_OPPONENT (5, 6): the
     # nearest of that side, found in one search over the other players with the other side out
-    others_x, others_y = x[:, 2:], y[:, 2:]  # [B, P - 1] teammates, then opponents
-    if others_x.shape[1] > 0:
-        dist = torch.hypot(others_x - me_x[:, None], others_y - me_y[:, None])
-        is_mate = torch.arange(others_x.shape[1], device=x.device) < n_off - 1  # [P - 1]
-        dist = torch.where((k <= 4)[:, None] == is_mate, dist, math.inf)
-        nearest = dist.argmin(dim=1, keepdim=True)  # [B, 1]
-        ref_x, ref_y = others_x.gather(1, nearest)[:, 0], others_y.gather(1, nearest)[:, 0]
+    others_x, others_y = x[2:], y[2:]  # [P - 1, B] teammates, then opponents
+    if others_x.shape[0] > 0:
+        dist = torch.hypot(others_x - me_x, others_y - me_y)  # [P - 1, B]
+        is_mate = torch.arange(others_x.shape[0], device=x.device)[:, None] < n_off - 1
+        dist = dist + (is_mate != (k <= 4)) * _FAR  # the other side out of the search
+        nearest_dist, nearest = dist.min(dim=0, keepdim=True)  # [1, B] (argmin is slower)
+        ref_x, ref_y = others_x.gather(0, nearest)[0], others_y.gather(0, nearest)[0]
         away_x, away_y = _away(me_x, me_y, ref_x, ref_y, server)
         if n_off == 1 or state.num_defense == 0:  # a move to or from nobody stays put
-            found = torch.isfinite(dist.gather(1, nearest))[:, 0]
+            found = nearest_dist[0] < _FAR
             ref_x, ref_y = torch.where(found, ref_x, me_x), torch.where(found, ref_y, me_y)
             away_x, away_y = torch.where(found, away_x, me_x), torch.where(found, away_y, me_y)
     else:
         ref_x = away_x = me_x
         ref_y = away_y = me_y
 
-    # one target per episode, index k + 1: on-ball actions stay put; STAY drifts to a stop
-    vel = state.vel[:, 1]
-    goal_x = torch.full_like(me_x, server.goal_line_x)
-    cand_x = torch.stack((me_x, me_x + vel[:, 0], x[:, 0], goal_x, ref_x, away_x, ref_x, away_x), 1)
-    cand_y = torch.stack(
-        (me_y, me_y + vel[:, 1], y[:, 0], torch.zeros_like(me_y), ref_y, away_y, ref_y, away_y), 1
-    )
-    index = (k + 1).clamp(0, cand_x.shape[1] - 1)[:, None]  # [B, 1]
-    target = torch.stack((cand_x.gather(1, index)[:, 0], cand_y.gather(1, index)[:, 0]), dim=-1)
-    # after a dribble's kick the agent chases the ball
+    # one target per episode: on-ball actions stay put; STAY drifts to a stop; after a
+    # dribble's kick the agent chases the ball
     chase = ((a == 1) | (a == 2)) & opt.released
-    target = torch.where(chase[:, None], icpt.point[:, 0], target)
+    away = (k == 4) | (k == 6)
+    picks = (
+        (k < 0, me_x, me_y),
+        (k == 0, me_x + state.vel[:, 1, 0], me_y + state.vel[:, 1, 1]),
+        (k == 1, x[0], y[0]),
+        (k == 2, torch.full_like(me_x, server.goal_line_x), torch.zeros_like(me_y)),
+        (chase, icpt.point[:, 0, 0], icpt.point[:, 0, 1]),
+    )
+    target_x, target_y = torch.where(away, away_x, ref_x), torch.where(away, away_y, ref_y)
+    for chosen, px, py in picks:
+        target_x, target_y = torch.where(chosen, px, target_x), torch.where(chosen, py, target_y)
     return AgentPlan(
-        move_to=target,
+        move_to=torch.stack((target_x, target_y), dim=-1),
         tolerance=torch.where(chase, 0.2, 0.5),
         power=torch.full_like(opt.speed, 100.0),
         kicks=(a < actions.num_on_ball) & ~opt.released & has_ball,

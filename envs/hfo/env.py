@@ -100,7 +100,7 @@ from envs.hfo.simulator import HFOSimulator
 from envs.hfo.skills import intercept
 from envs.hfo.state import Status, WorldState
 
-__all__ = ["HFOEnv", "make_env"]
+__all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
 ENV_VERSION = "v1"
 GOAL_REWARD = 1000.0
@@ -192,6 +192,8 @@ class HFOEnv(EnvBase):
         self._last = self._start.select("observation", "teammates").clone()
         self._restarts: _Restarts | None = None  # the next starts of the last step's ended
         self._ball_memo: tuple[WorldState | None, torch.Tensor | None] = (None, None)
+        self._emitted: _Emitted | None = None  # what the last step returned
+        self._reset_of: _Emitted | None = None  # ... when the last reset returned the same
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
@@ -274,6 +276,15 @@ class HFOEnv(EnvBase):
         if mask is not None:
             mask = mask.reshape(self.num_envs).to(self.device)
         restarts, self._restarts = self._restarts, None
+        # nothing changed since the last step but the reset rows: then this reset's observation
+        # is the step's outside them (cycles and illegal_action too, taken from the step)
+        emitted = self._emitted
+        partial_of_last_step = (
+            mask is not None
+            and emitted is not None
+            and self.sim.state is emitted.state
+            and self.teammate_types is emitted.teammate_types
+        )
         if restarts is not None and mask is not None and torch.equal(mask, restarts.mask):
             # the usual case: the episodes the last step ended, whose starts (and their
             # features) that step has already drawn and computed
@@ -290,11 +301,39 @@ class HFOEnv(EnvBase):
         self.memory = self.memory.reset(reset)
         self._decide = self._decide | reset
         self._opt = self._opt.stopped(reset)
-        zeros = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
-        out = self._observe(self.sim.state, cycles=zeros, decision=self._decide)
+        if partial_of_last_step:
+            rows = mask.nonzero().squeeze(1)
+            cycles = emitted.get("cycles").index_fill(0, rows, 0)
+            illegal = emitted.get("illegal_action").index_fill(0, rows, False)
+        else:
+            cycles = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
+            illegal = torch.zeros(self.num_envs, 1, dtype=torch.bool, device=self.device)
+        out = self._observe(self.sim.state, cycles=cycles, decision=self._decide, illegal=illegal)
         out.update(self._done_flags(self.sim.state))
         out.set("option", self._start.clone())
+        self._reset_of = emitted if partial_of_last_step else None
+        self._emitted = None
         return out
+
+    def _reset_proc_data(
+        self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        """torchrl's merge of a partial reset into the caller's ``tensordict``, by row copies.
+
+        torchrl (``_update_during_reset``) merges with a masked ``where`` over every entry,
+        which at large B costs as much as a third of a cycle (``where`` with a row mask over
+        ``[B, F]`` is slow on CPU). :func:`merge_reset_rows` gives the same result with row
+        copies. Anything but a plain root ``_reset`` mask takes torchrl's own path.
+        """
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        if reset is None or not isinstance(reset, torch.Tensor) or bool(reset.all()):
+            return super()._reset_proc_data(tensordict, tensordict_reset)
+        self._complete_done(self.full_done_spec, tensordict_reset)
+        self._reset_check_done(tensordict, tensordict_reset)
+        # entries the caller still holds as the last step returned them equal the reset's
+        # outside the reset rows: those are taken whole
+        same, self._reset_of = self._reset_of, None
+        return merge_reset_rows(tensordict, tensordict_reset, tensordict.pop("_reset"), same)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").reshape(self.num_envs).to(self.device).long()
@@ -322,20 +361,18 @@ class HFOEnv(EnvBase):
         # in the same pass as this step's; the reset that follows installs them
         self._restarts = _Restarts.draw(self.sim, state.done)
         self._refresh_features(state, refresh, self._restarts)
-        out = self._observe(state, cycles=cycles[:, None], decision=ended)
-        out.set("illegal_action", illegal[:, None])
+        out = self._observe(state, cycles=cycles[:, None], decision=ended, illegal=illegal[:, None])
         out.set("reward", reward[:, None])
         out.set("option", start.clone())
         out.update(self._done_flags(state))
+        self._emitted = _Emitted.of(out, state, self.teammate_types)
         return out
 
     def _check_actions(
         self, state: WorldState, action: torch.Tensor, deciding: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Raise on (or replace) illegal actions of the deciding episodes."""
-        legal = self.legal_mask()
-        ok = legal.gather(1, action.clamp(0, self.actions.num_actions - 1)[:, None])[:, 0]
-        ok &= (action >= 0) & (action < self.actions.num_actions)
+        ok = self.actions.is_legal(action, self._has_ball(state))
         illegal = ~ok & deciding  # the other episodes' actions are not used
         if bool(illegal.any()):
             if self.illegal_action == "raise":
@@ -363,6 +400,7 @@ class HFOEnv(EnvBase):
         cycles = torch.zeros(self.num_envs, dtype=torch.int64, device=self.device)
         ended = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         has_ball = self._has_ball(state)
+        first = True  # every episode in game has a running option in the first cycle
         while bool(opt.running.any()):
             icpt = intercept(state, self.server)
             agent = agent_plan(state, opt, self.actions, icpt, self.server, has_ball)
@@ -371,10 +409,12 @@ class HFOEnv(EnvBase):
             )
             new_state = self.sim.advance(state, commands)
             new_memory = _tell_receiver(new_memory, opt, released)
-            frozen = ~opt.running & ~state.done  # (the simulator itself freezes ended episodes)
-            if bool(frozen.any()):
-                new_state = new_state.where(frozen, state)
-                new_memory = new_memory.where(frozen, memory)
+            if not first:  # (the simulator itself freezes ended episodes)
+                frozen = ~opt.running & ~state.done
+                if bool(frozen.any()):
+                    new_state = new_state.where(frozen, state)
+                    new_memory = new_memory.where(frozen, memory)
+            first = False
             cycles += opt.running.long()
             was_running = opt.running
             opt, has_ball = update_options(
@@ -444,7 +484,11 @@ class HFOEnv(EnvBase):
         )
 
     def _observe(
-        self, state: WorldState, cycles: torch.Tensor, decision: torch.Tensor
+        self,
+        state: WorldState,
+        cycles: torch.Tensor,
+        decision: torch.Tensor,
+        illegal: torch.Tensor,
     ) -> TensorDict:
         """The observation of ``state``, with the features :meth:`_refresh_features` keeps."""
         normalized, raw = self._features
@@ -453,9 +497,8 @@ class HFOEnv(EnvBase):
         mates = torch.cat(
             (state.player_pos[:, 1:n_off], state.body[:, 1:n_off, None]), dim=-1
         )  # [B, T, 3]
-        mask = self.actions.legal_mask(has_ball)
         # episodes that are not deciding ignore their action: any is allowed for them
-        mask = mask | ~decision[:, None]
+        mask = self.actions.legal_mask(has_ball, decision)
         self.action_spec.update_mask(mask)
         self._last.set("observation", normalized)
         self._last.set("teammates", mates.reshape(self.num_envs, -1))
@@ -471,9 +514,7 @@ class HFOEnv(EnvBase):
                 "status": state.status.clone(),
                 "cycles": cycles,
                 "episode_cycle": state.cycle.long()[:, None],
-                "illegal_action": torch.zeros(
-                    self.num_envs, 1, dtype=torch.bool, device=self.device
-                ),
+                "illegal_action": illegal,
                 "decision": decision[:, None].clone(),
             },
             batch_size=self.batch_size,
@@ -509,6 +550,60 @@ class _Restarts:
         if idx.numel() == 0:
             return None
         return cls(mask.clone(), idx, sim.draw_starts(idx.numel()))
+
+
+def merge_reset_rows(
+    tensordict: TensorDictBase,
+    tensordict_reset: TensorDictBase,
+    reset: torch.Tensor,
+    same: _Emitted | None = None,
+) -> TensorDictBase:
+    """``tensordict`` with the rows ``reset`` (``[B]`` or ``[B, 1]`` bool) taken from
+    ``tensordict_reset``: what torchrl's ``_update_during_reset`` does for a root ``_reset``
+    mask (an entry only one side has is 0 in the rows the other side would fill), by row copies
+    instead of a masked ``where`` per entry. Returns ``tensordict``, updated in place.
+
+    ``same``: tensors ``tensordict_reset`` equals outside the reset rows; an entry of
+    ``tensordict`` that still is one of them, unmodified, is replaced whole (no copy).
+    """
+    rows = reset.reshape(-1).nonzero().squeeze(1)  # [K]
+    new_keys = list(tensordict_reset.keys(True, True))
+    for key in [k for k in tensordict.keys(True, True) if k not in set(new_keys)]:
+        tensordict.set(key, tensordict.get(key).index_fill(0, rows, 0))
+    for key in new_keys:
+        value = tensordict_reset.get(key)
+        kept = tensordict.get(key, None)
+        if kept is None:
+            merged = torch.zeros_like(value).index_copy(0, rows, value.index_select(0, rows))
+        elif same is not None and same.holds(key, kept):
+            merged = value
+        else:
+            merged = kept.index_copy(0, rows, value.index_select(0, rows))
+        tensordict.set(key, merged)
+    return tensordict
+
+
+@dataclass
+class _Emitted:
+    """What a step returned: its leaf tensors (with their version counters, which in-place
+    writes advance), and the state and teammate types it was observed from."""
+
+    tensors: dict
+    state: WorldState
+    teammate_types: torch.Tensor
+
+    @classmethod
+    def of(cls, out: TensorDictBase, state: WorldState, teammate_types: torch.Tensor) -> _Emitted:
+        leaves = {key: (t, t._version) for key, t in out.items(True, True)}
+        return cls(leaves, state, teammate_types)
+
+    def get(self, key) -> torch.Tensor:
+        return self.tensors[key][0]
+
+    def holds(self, key, tensor: torch.Tensor) -> bool:
+        """``tensor`` is this step's entry ``key``, unmodified since."""
+        entry = self.tensors.get(key)
+        return entry is not None and entry[0] is tensor and tensor._version == entry[1]
 
 
 def _tell_receiver(memory: TeamMemory, opt: OptionState, released: torch.Tensor) -> TeamMemory:

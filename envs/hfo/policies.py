@@ -30,7 +30,9 @@ class RandomLegalPolicy:
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         mask = td.get("action_mask")  # [B, A]
         u = torch.rand(mask.shape, generator=self.generator, device=mask.device)
-        td.set("action", torch.where(mask, u, -1.0).argmax(dim=-1))
+        # legal actions score in [1, 2), the others in [0, 1): the largest is a uniformly random
+        # legal one (adding the mask is cheaper than a masked where)
+        td.set("action", (u + mask).argmax(dim=-1))
         return td
 
 

@@ -464,11 +464,10 @@ def style_offense(
     goal_to = torch.where(chasing[..., None], meet, goal_to)
     tolerance = torch.where(chasing, 0.3, 1.5)
     power = torch.where(chasing, 100.0, _param(params, "off_ball_power")[:, None])
-    if agent is not None:  # player 0 goes where its agent says
-        first = lanes == 0
-        goal_to = torch.where(first[..., None], agent.move_to[:, None], goal_to)
-        tolerance = torch.where(first, agent.tolerance[:, None], tolerance)
-        power = torch.where(first, agent.power[:, None], power)
+    if agent is not None:  # player 0 goes where its agent says (column 0 replaced)
+        goal_to = torch.cat((agent.move_to[:, None], goal_to[:, 1:]), dim=1)
+        tolerance = torch.cat((agent.tolerance[:, None], tolerance[:, 1:]), dim=1)
+        power = torch.cat((agent.power[:, None], power[:, 1:]), dim=1)
     plan = Plan(goal_to, tolerance, power)
 
     # 3. holders kick (or collect, or hold the ball in front of them); the agent's kicks last

@@ -6,9 +6,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.envs.utils import check_env_specs
+from torchrl.envs.utils import _update_during_reset, check_env_specs
 
-from envs.hfo.env import HFOEnv, make_env
+from envs.hfo.env import HFOEnv, make_env, merge_reset_rows
 from envs.hfo.params import HFOConfig
 from envs.hfo.policies import RandomLegalPolicy
 from envs.hfo.state import Status, WorldState
@@ -50,6 +50,53 @@ def test_async_options_add_up_to_the_episode_returns():
     for by_step, by_option in finished:
         assert by_step == pytest.approx(by_option)
         assert by_step < -900 or by_step > 400  # every episode ends with the -1000 / +1000
+
+
+@pytest.mark.parametrize("caller", ["as_returned", "written_in_place", "types_changed"])
+def test_partial_reset_merges_like_torchrl(caller):
+    """HFOEnv merges a partial reset by row copies, taking whole the entries the caller still
+    holds as the step returned them (merge_reset_rows); torchrl's own masked merge must give
+    the same tensordict, entries the caller alone has included, whatever the caller did to the
+    step's output in between."""
+    env = make_env("full", num_envs=64, seed=4, mode="async")
+    policy = RandomLegalPolicy(1)
+    resets = []
+    real_reset = env._reset
+
+    def spy(tensordict, **kwargs):
+        resets.append(real_reset(tensordict, **kwargs))
+        return resets[-1]
+
+    env._reset = spy
+    td = env.reset()
+    merged = 0
+    for _ in range(60):
+        out = env.step(policy(td))["next"]
+        done = out["done"].clone()
+        if not done.any():
+            td = out
+            continue
+        out.set("extra", torch.arange(64.0)[:, None])  # only the caller's tensordict has it
+        if caller == "written_in_place":
+            out["ball"][~done[:, 0]] += 1.0
+        elif caller == "types_changed":
+            env.set_teammate_types((torch.arange(64) + merged + 1) % len(env.teammate_names))
+        before, before_too = out.clone(), out.clone()
+        td = env.reset(out.set("_reset", done))
+        theirs = _update_during_reset(resets[-1], before.set("_reset", done), env.reset_keys)
+        assert set(td.keys(True, True)) == set(theirs.keys(True, True))
+        for key in theirs.keys(True, True):
+            assert torch.equal(td.get(key), theirs.get(key)), key
+        rows = done[:, 0]  # the new episodes start afresh
+        assert (td["cycles"][rows] == 0).all() and (td["episode_cycle"][rows] == 0).all()
+        assert td["decision"][rows].all() and not td["illegal_action"][rows].any()
+        assert (td["status"][rows] == Status.IN_GAME).all() and not td["done"][rows].any()
+        ours = merge_reset_rows(before_too, resets[-1], done)  # the plain row copies
+        for key in theirs.keys(True, True):
+            assert torch.equal(ours.get(key), theirs.get(key)), key
+        td = td.exclude("extra")
+        merged += 1
+    assert merged > 5
 
 
 @pytest.mark.parametrize("reset_rows", ["ended", "other"])
@@ -305,3 +352,14 @@ def test_heuristic_agent_beats_random_actions(sanity_rates):
     assert 0.0 < rates["scripted_team"]["goal"] < 0.8
     for policy in ("random", "heuristic"):
         assert 5 < rates[policy]["decisions_per_episode"] < 60
+
+
+def test_random_legal_policy_is_uniform_over_the_legal_actions():
+    mask = torch.zeros(20_000, 11, dtype=torch.bool)
+    mask[:10_000, :4] = True  # on the ball: the 4 on-ball actions
+    mask[10_000:, 4:] = True  # off it: the 7 moves
+    action = RandomLegalPolicy(0)(TensorDict({"action_mask": mask}, batch_size=[20_000]))["action"]
+    assert mask.gather(1, action[:, None]).all()
+    on = torch.bincount(action[:10_000], minlength=11)[:4] / 10_000
+    off = torch.bincount(action[10_000:], minlength=11)[4:] / 10_000
+    assert (on - 1 / 4).abs().max() < 0.02 and (off - 1 / 7).abs().max() < 0.02
