@@ -76,6 +76,7 @@ Version History:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -178,18 +179,15 @@ class HFOEnv(EnvBase):
         F = num_features(feature_set, T)
         self._opt = OptionState.idle(num_envs, self.device)
         self._decide = torch.ones(num_envs, dtype=torch.bool, device=self.device)
-        self._start = TensorDict(
-            {
-                "observation": torch.zeros(B, F, device=self.device),
-                "teammates": torch.zeros(B, 3 * T, device=self.device),
-                "action": torch.zeros(B, dtype=torch.long, device=self.device),
-                "reward": torch.zeros(B, 1, device=self.device),
-                "cycles": torch.zeros(B, 1, dtype=torch.int64, device=self.device),
-            },
-            batch_size=[B],
-            device=self.device,
+        self._start = _OptionStart(
+            observation=torch.zeros(B, F, device=self.device),
+            teammates=torch.zeros(B, 3 * T, device=self.device),
+            action=torch.zeros(B, dtype=torch.long, device=self.device),
+            reward=torch.zeros(B, 1, device=self.device),
+            cycles=torch.zeros(B, 1, dtype=torch.int64, device=self.device),
         )
-        self._last = self._start.select("observation", "teammates").clone()
+        # the observation and teammates of the last observation (what a decision starts from)
+        self._last = (self._start.observation, self._start.teammates)
         self._restarts: _Restarts | None = None  # the next starts of the last step's ended
         self._ball_memo: tuple[WorldState | None, torch.Tensor | None] = (None, None)
         self._emitted: _Emitted | None = None  # what the last step returned
@@ -288,8 +286,11 @@ class HFOEnv(EnvBase):
         if restarts is not None and mask is not None and torch.equal(mask, restarts.mask):
             # the usual case: the episodes the last step ended, whose starts (and their
             # features) that step has already drawn and computed
+            has_ball = self._has_ball(self.sim.state)
             self.sim.reset(mask, fresh=restarts.state)
             self._put_features(restarts.idx, restarts.features)
+            fresh_has_ball = agent_has_ball(restarts.state, self.server)
+            self._ball_memo = (self.sim.state, has_ball.index_copy(0, restarts.idx, fresh_has_ball))
         else:
             self.sim.reset(mask)
             self._refresh_features(self.sim.state, mask)
@@ -310,7 +311,7 @@ class HFOEnv(EnvBase):
             illegal = torch.zeros(self.num_envs, 1, dtype=torch.bool, device=self.device)
         out = self._observe(self.sim.state, cycles=cycles, decision=self._decide, illegal=illegal)
         out.update(self._done_flags(self.sim.state))
-        out.set("option", self._start.clone())
+        out.set("option", self._start.to_tensordict(self.batch_size, self.device))
         self._reset_of = emitted if partial_of_last_step else None
         self._emitted = None
         return out
@@ -340,20 +341,21 @@ class HFOEnv(EnvBase):
         state = self.sim.state
         deciding = ~state.done if self.mode == "sync" else self._decide & ~state.done
         action, illegal = self._check_actions(state, action, deciding)
-        start = self._start
+        start, (last_observation, last_teammates) = self._start, self._last
         rows = deciding.nonzero().squeeze(1)  # [K]: row copies beat a masked where over [B, F]
-        for key in ("observation", "teammates"):
-            start.set(key, start.get(key).index_copy(0, rows, self._last.get(key)[rows]))
-        start.set("action", torch.where(deciding, action, start.get("action")))
-        start.set("reward", torch.where(deciding[:, None], 0.0, start.get("reward")))
-        start.set("cycles", torch.where(deciding[:, None], 0, start.get("cycles")))
+        started = deciding[:, None]
         self._opt = begin_options(
             state, action, self.actions, self.server, which=deciding, previous=self._opt
         )
 
         reward, cycles, ended = self._play(stop_at_first=self.mode == "async")
-        start.set("reward", start.get("reward") + reward[:, None])
-        start.set("cycles", start.get("cycles") + cycles[:, None])
+        self._start = start = _OptionStart(
+            observation=start.observation.index_copy(0, rows, last_observation[rows]),
+            teammates=start.teammates.index_copy(0, rows, last_teammates[rows]),
+            action=torch.where(deciding, action, start.action),
+            reward=torch.where(started, 0.0, start.reward) + reward[:, None],
+            cycles=torch.where(started, 0, start.cycles) + cycles[:, None],
+        )
         self._decide = ended
         state = self.sim.state
         refresh = ended if self.mode == "async" else None
@@ -363,7 +365,7 @@ class HFOEnv(EnvBase):
         self._refresh_features(state, refresh, self._restarts)
         out = self._observe(state, cycles=cycles[:, None], decision=ended, illegal=illegal[:, None])
         out.set("reward", reward[:, None])
-        out.set("option", start.clone())
+        out.set("option", start.to_tensordict(self.batch_size, self.device))
         out.update(self._done_flags(state))
         self._emitted = _Emitted.of(out, state, self.teammate_types)
         return out
@@ -500,8 +502,7 @@ class HFOEnv(EnvBase):
         # episodes that are not deciding ignore their action: any is allowed for them
         mask = self.actions.legal_mask(has_ball, decision)
         self.action_spec.update_mask(mask)
-        self._last.set("observation", normalized)
-        self._last.set("teammates", mates.reshape(self.num_envs, -1))
+        self._last = (normalized, mates.reshape(self.num_envs, -1))
         return TensorDict(
             {
                 "observation": normalized,
@@ -531,6 +532,23 @@ class HFOEnv(EnvBase):
             "terminated": (done & ~truncated)[:, None],
             "truncated": truncated[:, None],
         }
+
+
+@dataclass(frozen=True)
+class _OptionStart:
+    """Per episode, the option running (async mode) or just played: what it began with, and
+    the reward and cycles it has summed so far."""
+
+    observation: torch.Tensor  # [B, F] the features at its decision
+    teammates: torch.Tensor  # [B, 3T] the teammates then
+    action: torch.Tensor  # [B] long
+    reward: torch.Tensor  # [B, 1]
+    cycles: torch.Tensor  # [B, 1] int64
+
+    def to_tensordict(self, batch_size: torch.Size, device: torch.device) -> TensorDict:
+        """A copy as the ``option`` entry of an observation."""
+        fields = {f.name: getattr(self, f.name).clone() for f in dataclasses.fields(self)}
+        return TensorDict(fields, batch_size=batch_size, device=device)
 
 
 @dataclass

@@ -22,18 +22,30 @@ __all__ = ["HeuristicPolicy", "RandomLegalPolicy"]
 
 
 class RandomLegalPolicy:
-    """A uniformly random action among those ``action_mask`` allows."""
+    """A uniformly random action among those ``action_mask`` allows, drawn only where a
+    ``decision`` is asked for (when the observation says; elsewhere the env ignores the action
+    and it is 0)."""
 
     def __init__(self, seed: int = 0, device: torch.device | str = "cpu") -> None:
         self.generator = torch.Generator(device=device).manual_seed(seed)
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         mask = td.get("action_mask")  # [B, A]
+        decision = td.get("decision", None)  # [B, 1]
+        if decision is None or bool(decision.all()):
+            td.set("action", self._draw(mask))
+            return td
+        rows = decision.reshape(-1).nonzero().squeeze(1)  # [K]
+        action = torch.zeros(mask.shape[0], dtype=torch.long, device=mask.device)
+        td.set("action", action.index_put((rows,), self._draw(mask[rows])))
+        return td
+
+    def _draw(self, mask: torch.Tensor) -> torch.Tensor:
+        """``[K, A]`` bool -> ``[K]`` long."""
         u = torch.rand(mask.shape, generator=self.generator, device=mask.device)
         # legal actions score in [1, 2), the others in [0, 1): the largest is a uniformly random
-        # legal one (adding the mask is cheaper than a masked where)
-        td.set("action", (u + mask).argmax(dim=-1))
-        return td
+        # legal one (adding the mask is cheaper than a masked where; max than argmax, on CPU)
+        return (u + mask).max(dim=-1).indices
 
 
 class HeuristicPolicy:

@@ -363,3 +363,16 @@ def test_random_legal_policy_is_uniform_over_the_legal_actions():
     on = torch.bincount(action[:10_000], minlength=11)[:4] / 10_000
     off = torch.bincount(action[10_000:], minlength=11)[4:] / 10_000
     assert (on - 1 / 4).abs().max() < 0.02 and (off - 1 / 7).abs().max() < 0.02
+
+
+def test_random_legal_policy_draws_only_where_a_decision_is_asked_for():
+    mask = torch.zeros(4_000, 11, dtype=torch.bool)
+    mask[:, 4:] = True  # the 7 off-ball moves
+    decision = (torch.arange(4_000) % 2 == 0)[:, None]
+    td = TensorDict({"action_mask": mask, "decision": decision}, batch_size=[4_000])
+    action = RandomLegalPolicy(0)(td)["action"]
+    deciding = decision[:, 0]
+    assert (action[~deciding] == 0).all()
+    assert (action[deciding] >= 4).all()
+    counts = torch.bincount(action[deciding], minlength=11)[4:] / deciding.sum()
+    assert (counts - 1 / 7).abs().max() < 0.03
