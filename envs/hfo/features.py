@@ -244,7 +244,8 @@ def player_features(
     # the agent, then its teammates by distance from it (a stable sort keeps ties in index order)
     if num_teammates > 1:
         mate_dist = torch.hypot(x[1:num_offense] - x[:1], y[1:num_offense] - y[:1])  # [T, B]
-        order = torch.sort(mate_dist, dim=0, stable=True)[1] + 1  # [T, B]
+        # (sorting along the last dimension of a contiguous [B, T] is the faster way here)
+        order = mate_dist.t().contiguous().sort(dim=1, stable=True)[1].t() + 1  # [T, B]
         order = torch.cat((torch.zeros_like(order[:1]), order))  # [1 + T, B]
         x, y, body = x.gather(0, order), y.gather(0, order), body.gather(0, order)
         teammate_order = order[1:].t()

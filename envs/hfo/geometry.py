@@ -97,21 +97,56 @@ def widest_gap(
 def _widest_gap(
     lo: torch.Tensor, hi: torch.Tensor, block_lo: torch.Tensor, block_hi: torch.Tensor
 ) -> torch.Tensor:
-    """:func:`widest_gap` with the intervals first, ``[M, ...]``: sorted by start, then swept
-    in order (M is a handful of opponents), each gap running from what the intervals before it
-    cover to its start. The batch is innermost: on CPU, broadcasting over small trailing
-    dimensions is several times slower.
+    """:func:`widest_gap` with the intervals first, ``[M, ...]`` (the batch innermost: on CPU,
+    broadcasting over small trailing dimensions is several times slower).
+
+    A point is free when as many intervals have ended before it as have started at or before
+    it, so with the starts and the ends each sorted on their own (values only: no order to
+    carry), the free gaps are the spans from the k-th smallest end (``lo`` for k = 0) to the
+    (k + 1)-th smallest start (``hi`` after the last).
     """
     start = torch.clamp(block_lo, lo, hi)  # [M, ...]
     start = torch.where(block_lo > block_hi, hi, start)  # an empty interval must not split a gap
     end = torch.maximum(torch.clamp(block_hi, lo, hi), start)
-    start, order = start.sort(dim=0)
-    end = end.gather(0, order)
-    covered, widest = lo, torch.zeros_like(lo)  # [...]
-    for i in range(start.shape[0]):
-        widest = torch.maximum(widest, start[i] - covered)
-        covered = torch.maximum(covered, end[i])
-    return torch.maximum(widest, hi - covered)
+    starts = torch.cat((_sorted_rows(start), hi.unsqueeze(0)))  # [M + 1, ...]
+    ends = torch.cat((lo.unsqueeze(0), _sorted_rows(end)))
+    return (starts - ends).amax(dim=0).clamp_min(0.0)
+
+
+#: Optimal sorting networks (compare-exchange pairs) for up to 6 values: sorting a handful of
+#: interval ends with min and max is several times faster than ``torch.sort`` on CPU.
+_SORTING_NETWORKS = {
+    1: (),
+    2: ((0, 1),),
+    3: ((0, 2), (0, 1), (1, 2)),
+    4: ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2)),
+    5: ((0, 1), (3, 4), (2, 4), (2, 3), (0, 3), (0, 2), (1, 4), (1, 3), (1, 2)),
+    6: (
+        (1, 2),
+        (4, 5),
+        (0, 2),
+        (3, 5),
+        (0, 1),
+        (3, 4),
+        (2, 5),
+        (0, 3),
+        (1, 4),
+        (2, 4),
+        (1, 3),
+        (2, 3),
+    ),
+}
+
+
+def _sorted_rows(x: torch.Tensor) -> torch.Tensor:
+    """``[M, ...]`` -> the same values sorted along the first dimension."""
+    pairs = _SORTING_NETWORKS.get(x.shape[0])
+    if pairs is None:
+        return x.sort(dim=0).values
+    rows = list(x.unbind(0))
+    for i, j in pairs:
+        rows[i], rows[j] = torch.minimum(rows[i], rows[j]), torch.maximum(rows[i], rows[j])
+    return torch.stack(rows) if rows else x
 
 
 def open_angles(

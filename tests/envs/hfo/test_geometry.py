@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -244,3 +245,13 @@ def test_fused_goal_and_pass_angles_equal_the_separate_ones():
     )
     expected = (players[:, :, None] - opponents[:, None]).norm(dim=-1)  # [B, Q, O]
     assert torch.allclose(dist.permute(2, 1, 0), expected, atol=1e-4)
+
+
+@pytest.mark.parametrize("m", range(0, 9))
+def test_sorted_rows_sorts_every_zero_one_column(m):
+    """The sorting networks (and the fallback beyond them) sort: by the zero-one principle a
+    network that sorts every 0/1 input sorts every input."""
+    from envs.hfo.geometry import _sorted_rows
+
+    columns = torch.tensor(list(itertools.product((0.0, 1.0), repeat=m))).reshape(-1, m).t()
+    assert torch.equal(_sorted_rows(columns.contiguous()), columns.sort(dim=0).values)
