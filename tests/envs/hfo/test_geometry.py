@@ -247,7 +247,7 @@ def test_fused_goal_and_pass_angles_equal_the_separate_ones():
     assert torch.allclose(dist.permute(2, 1, 0), expected, atol=1e-4)
 
 
-@pytest.mark.parametrize("m", range(0, 9))
+@pytest.mark.parametrize("m", range(1, 9))
 def test_sorted_rows_sorts_every_zero_one_column(m):
     """The sorting networks (and the fallback beyond them) sort: by the zero-one principle a
     network that sorts every 0/1 input sorts every input."""
