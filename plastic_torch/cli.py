@@ -54,12 +54,20 @@ def _add_config_args(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_bench(args: argparse.Namespace) -> None:
-    from envs.hfo.bench import SCENARIOS, run_suite
+    from envs.hfo.bench import SCENARIOS, compare_records, run_suite
 
     names = args.name or sorted(SCENARIOS)
     sizes = tuple(args.num_envs)
-    records = run_suite(names, sizes, args.device, args.seconds, isolate=not args.in_process)
-    text = json.dumps({"records": records}, indent=1)
+    if args.against:
+        comparisons = [
+            compare_records(name, args.against, size, args.device, args.rounds, args.seconds)
+            for name in names
+            for size in sizes
+        ]
+        text = json.dumps({"comparisons": [c.__dict__ for c in comparisons]}, indent=1)
+    else:
+        records = run_suite(names, sizes, args.device, args.seconds, isolate=not args.in_process)
+        text = json.dumps({"records": records}, indent=1)
     print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -210,6 +218,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--device", default="cpu")
     bench.add_argument("--seconds", type=float, default=3.0, help="measuring time per record")
     bench.add_argument("--in-process", action="store_true", help="no subprocess per record")
+    bench.add_argument(
+        "--against",
+        metavar="BASELINE",
+        help="measure each --name against this one, alternately in one process (ratio)",
+    )
+    bench.add_argument("--rounds", type=int, default=10, help="rounds of --against")
     bench.add_argument("--out", type=Path, help="also write the JSON here")
     bench.set_defaults(func=cmd_bench)
 

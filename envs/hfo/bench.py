@@ -8,6 +8,11 @@ Each record is measured in a fresh subprocess so that its ``peak_rss_mb`` is its
 ``cycles_per_s`` counts simulated cycles summed over the batch; ``decisions_per_s`` (env records
 only) the ad hoc agent's decisions. Scenarios live in :data:`SCENARIOS`; a scenario builds a
 ``step()`` closure that advances its batch and returns ``(cycles, episodes ended, decisions)``.
+
+:func:`compare_records` measures one scenario against another in the same process, alternately
+(``plastic bench --name env/limited/random_actions --against sim/limited/scripted``): on a shared
+machine whose speed drifts by 10 % from minute to minute, that is how a ratio of two rates is
+measured reliably.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import statistics
 import subprocess
 import sys
 import time
@@ -27,7 +33,15 @@ from envs.hfo.params import HFOConfig
 from envs.hfo.simulator import HFOSimulator
 from envs.hfo.state import Commands
 
-__all__ = ["SCENARIOS", "BenchRecord", "register_scenario", "run_record", "run_suite"]
+__all__ = [
+    "SCENARIOS",
+    "BenchRecord",
+    "Comparison",
+    "compare_records",
+    "register_scenario",
+    "run_record",
+    "run_suite",
+]
 
 #: A scenario: (batch_size, device, seed) -> a step function returning
 #: (cycles simulated, episodes ended, decisions taken) summed over the batch.
@@ -132,19 +146,8 @@ def run_record(
     name: str, batch_size: int, device: str = "cpu", seconds: float = 3.0, seed: int = 0
 ) -> BenchRecord:
     """Measure one scenario in this process: warm up, then step for ``seconds``."""
-    if name not in SCENARIOS:
-        raise KeyError(f"unknown benchmark {name!r}; known: {sorted(SCENARIOS)}")
-    step = SCENARIOS[name](batch_size, device, seed)
-    for _ in range(5):
-        step()
-    _sync(device)
-    cycles = ended = decisions = 0
-    start = time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        c, e, d = step()
-        cycles, ended, decisions = cycles + c, ended + e, decisions + d
-    _sync(device)
-    elapsed = time.perf_counter() - start
+    step = _warm_scenario(name, batch_size, device, seed)
+    cycles, ended, decisions, elapsed = _measure(step, seconds, device)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return BenchRecord(
         name=name,
@@ -153,6 +156,87 @@ def run_record(
         episodes_per_s=round(ended / elapsed, 1),
         decisions_per_s=round(decisions / elapsed, 1) if decisions else None,
         peak_rss_mb=round(peak_kb / 1024, 1),
+        device=device,
+        threads=torch.get_num_threads(),
+    )
+
+
+def _warm_scenario(name: str, batch_size: int, device: str, seed: int):
+    if name not in SCENARIOS:
+        raise KeyError(f"unknown benchmark {name!r}; known: {sorted(SCENARIOS)}")
+    step = SCENARIOS[name](batch_size, device, seed)
+    for _ in range(5):
+        step()
+    return step
+
+
+def _measure(step, seconds: float, device: str) -> tuple[int, int, int, float]:
+    """Step for ``seconds``: (cycles, episodes ended, decisions, elapsed seconds)."""
+    _sync(device)
+    cycles = ended = decisions = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        c, e, d = step()
+        cycles, ended, decisions = cycles + c, ended + e, decisions + d
+    _sync(device)
+    return cycles, ended, decisions, time.perf_counter() - start
+
+
+@dataclass
+class Comparison:
+    name: str
+    baseline: str
+    num_envs: int
+    cycles_per_s: float  # median over the rounds
+    baseline_cycles_per_s: float  # median over the rounds
+    ratio: float  # median of the rounds' ratios
+    ratio_min: float
+    ratio_max: float
+    rounds: int
+    device: str
+    threads: int
+
+
+def compare_records(
+    name: str,
+    baseline: str,
+    batch_size: int,
+    device: str = "cpu",
+    rounds: int = 10,
+    seconds: float = 1.0,
+    seed: int = 0,
+) -> Comparison:
+    """``name``'s cycles/s as a fraction of ``baseline``'s, both built in this process.
+
+    Each round measures the baseline, ``name`` and the baseline again for ``seconds`` each, and
+    divides ``name``'s rate by the mean of the two baseline rates; the result is the median over
+    the rounds (with their range). Drifts of the machine's speed slower than a round cancel.
+    """
+    if rounds < 1:
+        raise ValueError(f"rounds = {rounds}: need at least 1")
+    step = _warm_scenario(name, batch_size, device, seed)
+    base_step = _warm_scenario(baseline, batch_size, device, seed)
+
+    def rate(advance) -> float:
+        cycles, _, _, elapsed = _measure(advance, seconds, device)
+        return cycles / elapsed
+
+    rates, base_rates, ratios = [], [], []
+    for _ in range(rounds):
+        before, own, after = rate(base_step), rate(step), rate(base_step)
+        rates.append(own)
+        base_rates.append((before + after) / 2)
+        ratios.append(own / base_rates[-1])
+    return Comparison(
+        name=name,
+        baseline=baseline,
+        num_envs=batch_size,
+        cycles_per_s=round(statistics.median(rates), 1),
+        baseline_cycles_per_s=round(statistics.median(base_rates), 1),
+        ratio=round(statistics.median(ratios), 3),
+        ratio_min=round(min(ratios), 3),
+        ratio_max=round(max(ratios), 3),
+        rounds=rounds,
         device=device,
         threads=torch.get_num_threads(),
     )
