@@ -57,6 +57,8 @@ Starting State:
     The paper's HFO start: ball uniform in x in [0, 13.125] m, |y| <= 27.2 m; attackers on random
     vertices of a 21 m square around it, shifted by U[0, 10.5] m; goalie on the goal line;
     defenders uniform in the back half of their half (``envs.hfo.referee.sample_start``).
+    Restarts after a partial reset take their starts from a pool drawn ahead in blocks from
+    the simulator's generator (each still an independent draw).
 
 Episode End:
     Termination: GOAL, CAPTURED_BY_DEFENSE, OUT_OF_BOUNDS, or OUT_OF_TIME because nobody touched
@@ -72,6 +74,9 @@ Version History:
       intents used to reach the team's memory, so a teammate could go to receive a pass the
       agent never made); the agent's commands go through the team's skill calls. Same
       observations, actions and rewards; the teammates' behaviour around the agent differs.
+      Later v1 commits made the step faster without changing the dynamics (trajectories equal
+      to float rounding), but restarts now come from starts drawn ahead in blocks, so a seed
+      gives other episodes than before (from the same distribution).
 """
 
 from __future__ import annotations
@@ -189,6 +194,7 @@ class HFOEnv(EnvBase):
         # the observation and teammates of the last observation (what a decision starts from)
         self._last = (self._start.observation, self._start.teammates)
         self._restarts: _Restarts | None = None  # the next starts of the last step's ended
+        self._starts = _StartPool(self, block=max(256, num_envs // 4))
         self._ball_memo: tuple[WorldState | None, torch.Tensor | None] = (None, None)
         self._emitted: _Emitted | None = None  # what the last step returned
         self._reset_of: _Emitted | None = None  # ... when the last reset returned the same
@@ -268,6 +274,7 @@ class HFOEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         self.sim.seed(0 if seed is None else seed)
         self._restarts = None  # drawn from the old seed's stream
+        self._starts.clear()
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
@@ -361,8 +368,8 @@ class HFOEnv(EnvBase):
         refresh = ended if self.mode == "async" else None
         # the ended episodes' next starts are drawn now, so that their features are computed
         # in the same pass as this step's; the reset that follows installs them
-        self._restarts = _Restarts.draw(self.sim, state.done)
-        self._refresh_features(state, refresh, self._restarts)
+        self._restarts = _Restarts.draw(self._starts, state.done)
+        self._refresh_features(state, refresh)
         out = self._observe(state, cycles=cycles[:, None], decision=ended, illegal=illegal[:, None])
         out.set("reward", reward[:, None])
         out.set("option", start.to_tensordict(self.batch_size, self.device))
@@ -448,36 +455,31 @@ class HFOEnv(EnvBase):
             self._ball_memo = (state, agent_has_ball(state, self.server))
         return self._ball_memo[1]
 
-    def _refresh_features(
-        self,
-        state: WorldState,
-        refresh: torch.Tensor | None = None,
-        restarts: _Restarts | None = None,
-    ) -> None:
+    def _refresh_features(self, state: WorldState, refresh: torch.Tensor | None = None) -> None:
         """Recompute the features of the episodes in ``refresh`` (``[B]`` bool; all when None)
         and keep the others' from the last call (async mode: an episode that is not deciding
-        has its action ignored, so its features can wait). The features of ``restarts``' start
-        states are computed in the same pass and kept in it."""
+        has its action ignored, so its features can wait)."""
         pos, body = state.player_pos, state.body  # all the features read
         if refresh is None or not hasattr(self, "_features"):
             idx = None
         else:
             idx = refresh.nonzero().squeeze(1)
+            if idx.numel() == 0:
+                return
             pos, body = pos[idx], body[idx]
-        n = pos.shape[0]
-        if restarts is not None:
-            pos = torch.cat((pos, restarts.state.player_pos))
-            body = torch.cat((body, restarts.state.body))
-        if pos.shape[0] == 0:
-            return
-        feats = player_features(pos, body, state.num_offense, self.feature_set, self.server)
-        normalized, raw = feats.normalized[:n], feats.raw[:n]
-        if restarts is not None:
-            restarts.features = (feats.normalized[n:], feats.raw[n:])
+        feats = self._features_of(pos, body)
         if idx is None:
-            self._features = (normalized, raw)
-        elif n > 0:
-            self._put_features(idx, (normalized, raw))
+            self._features = feats
+        else:
+            self._put_features(idx, feats)
+
+    def _features_of(
+        self, pos: torch.Tensor, body: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(normalized, raw)`` features ``[K, F]`` of players at ``pos`` ``[K, P, 2]``, facing
+        ``body`` ``[K, P]``."""
+        feats = player_features(pos, body, self.config.num_offense, self.feature_set, self.server)
+        return feats.normalized, feats.raw
 
     def _put_features(self, idx: torch.Tensor, features: tuple[torch.Tensor, torch.Tensor]) -> None:
         """Write ``(normalized, raw)`` (each ``[K, F]``) into the kept features' rows ``idx``."""
@@ -553,21 +555,46 @@ class _OptionStart:
 
 @dataclass
 class _Restarts:
-    """Start states drawn for the episodes a step ended (``mask``: ``[B]`` bool, ``idx``:
-    ``[K]``), and their features (``(normalized, raw)``, each ``[K, F]``), for the reset that
-    follows."""
+    """Start states for the episodes a step ended (``mask``: ``[B]`` bool, ``idx``: ``[K]``),
+    and their features (``(normalized, raw)``, each ``[K, F]``), for the reset that follows."""
 
     mask: torch.Tensor
     idx: torch.Tensor
     state: WorldState
-    features: tuple[torch.Tensor, torch.Tensor] | None = None
+    features: tuple[torch.Tensor, torch.Tensor]
 
     @classmethod
-    def draw(cls, sim: HFOSimulator, mask: torch.Tensor) -> _Restarts | None:
+    def draw(cls, starts: _StartPool, mask: torch.Tensor) -> _Restarts | None:
         idx = mask.nonzero().squeeze(1)
         if idx.numel() == 0:
             return None
-        return cls(mask.clone(), idx, sim.draw_starts(idx.numel()))
+        return cls(mask.clone(), idx, *starts.take(idx.numel()))
+
+
+class _StartPool:
+    """Start states drawn ahead from the simulator's generator in blocks of ``block``, with
+    their features, and handed out in order: one draw and one feature pass per block rather than
+    per step (each restart is still an independent draw of the paper's start)."""
+
+    def __init__(self, env: HFOEnv, block: int) -> None:
+        self.env, self.block = env, block
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the drawn starts (after a reseed they belong to the old stream)."""
+        self.states: WorldState | None = None
+        self.features: tuple[torch.Tensor, torch.Tensor] | None = None
+        self.next = 0
+
+    def take(self, k: int) -> tuple[WorldState, tuple[torch.Tensor, torch.Tensor]]:
+        """The next ``k`` start states and their features."""
+        if self.states is None or self.next + k > self.states.batch_size:
+            self.states = self.env.sim.draw_starts(max(self.block, k))
+            self.features = self.env._features_of(self.states.player_pos, self.states.body)
+            self.next = 0
+        rows = slice(self.next, self.next + k)
+        self.next += k
+        return self.states.index(rows), (self.features[0][rows], self.features[1][rows])
 
 
 def merge_reset_rows(

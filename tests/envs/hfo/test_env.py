@@ -376,3 +376,21 @@ def test_random_legal_policy_draws_only_where_a_decision_is_asked_for():
     assert (action[deciding] >= 4).all()
     counts = torch.bincount(action[deciding], minlength=11)[4:] / deciding.sum()
     assert (counts - 1 / 7).abs().max() < 0.03
+
+
+def test_restarts_come_from_a_pool_drawn_ahead_and_never_repeat():
+    env = make_env("limited", num_envs=8, seed=3)
+    pool = env._starts
+    first, first_features = pool.take(5)
+    second, _ = pool.take(5)
+    assert pool.states.batch_size == pool.block  # one draw of a block
+    assert not torch.isclose(first.ball_pos[:, None], second.ball_pos[None]).all(-1).any()
+    from envs.hfo.features import compute_features
+
+    torch.testing.assert_close(
+        first_features[0], compute_features(first, env.feature_set).normalized
+    )
+    big, _ = pool.take(pool.block + 3)  # more than a block: one draw of that many
+    assert big.batch_size == pool.block + 3 and pool.states.batch_size == pool.block + 3
+    env.set_seed(3)
+    assert pool.states is None  # a reseed forgets the starts drawn from the old stream
