@@ -366,8 +366,8 @@ class HFOEnv(EnvBase):
         self._decide = ended
         state = self.sim.state
         refresh = ended if self.mode == "async" else None
-        # the ended episodes' next starts are drawn now, so that their features are computed
-        # in the same pass as this step's; the reset that follows installs them
+        # the ended episodes' next starts (with their features, from the pool) are set aside
+        # now; the reset that follows installs them
         self._restarts = _Restarts.draw(self._starts, state.done)
         self._refresh_features(state, refresh)
         out = self._observe(state, cycles=cycles[:, None], decision=ended, illegal=illegal[:, None])
