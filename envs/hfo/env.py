@@ -109,6 +109,7 @@ from envs.hfo.state import Status, WorldState
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
 ENV_VERSION = "v1"
+_DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0
 CYCLE_REWARD = -1.0
@@ -282,15 +283,16 @@ class HFOEnv(EnvBase):
             mask = mask.reshape(self.num_envs).to(self.device)
         restarts, self._restarts = self._restarts, None
         # nothing changed since the last step but the reset rows: then this reset's observation
-        # is the step's outside them (cycles and illegal_action too, taken from the step)
-        emitted = self._emitted
+        # is the step's with those rows replaced
+        emitted, self._emitted = self._emitted, None
         partial_of_last_step = (
             mask is not None
             and emitted is not None
             and self.sim.state is emitted.state
             and self.teammate_types is emitted.teammate_types
         )
-        if restarts is not None and mask is not None and torch.equal(mask, restarts.mask):
+        installs = restarts is not None and mask is not None and torch.equal(mask, restarts.mask)
+        if installs:
             # the usual case: the episodes the last step ended, whose starts (and their
             # features) that step has already drawn and computed
             has_ball = self._has_ball(self.sim.state)
@@ -309,18 +311,15 @@ class HFOEnv(EnvBase):
         self.memory = self.memory.reset(reset)
         self._decide = self._decide | reset
         self._opt = self._opt.stopped(reset)
+        self._reset_of = emitted if partial_of_last_step else None
         if partial_of_last_step:
             rows = mask.nonzero().squeeze(1)
-            cycles = emitted.get("cycles").index_fill(0, rows, 0)
-            illegal = emitted.get("illegal_action").index_fill(0, rows, False)
-        else:
-            cycles = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
-            illegal = torch.zeros(self.num_envs, 1, dtype=torch.bool, device=self.device)
-        out = self._observe(self.sim.state, cycles=cycles, decision=self._decide, illegal=illegal)
+            fresh = restarts.state if installs else self.sim.state.index(rows)
+            return self._restarted_observation(rows, fresh, emitted)
+        zeros = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
+        out = self._observe(self.sim.state, cycles=zeros, decision=self._decide, illegal=zeros > 0)
         out.update(self._done_flags(self.sim.state))
         out.set("option", self._start.to_tensordict(self.batch_size, self.device))
-        self._reset_of = emitted if partial_of_last_step else None
-        self._emitted = None
         return out
 
     def _reset_proc_data(
@@ -487,6 +486,33 @@ class HFOEnv(EnvBase):
             full.index_copy(0, idx, sub) for full, sub in zip(self._features, features)
         )
 
+    def _restarted_observation(
+        self, rows: torch.Tensor, fresh: WorldState, emitted: _Emitted
+    ) -> TensorDict:
+        """The observation after a partial reset of the episodes ``rows`` (``[K]``) to the
+        start states ``fresh`` when nothing else changed since the last step (``emitted``): the
+        step's, those rows replaced by a new episode's (a decision, 0 cycles, in game)."""
+        k, n_off = rows.numel(), fresh.num_offense
+        has_ball = self._has_ball(self.sim.state)[rows]
+        mates = torch.cat((fresh.player_pos[:, 1:n_off], fresh.body[:, 1:n_off, None]), dim=-1)
+        new_rows = {
+            "action_mask": self.actions.legal_mask(has_ball),
+            "has_ball": has_ball[:, None],
+            "teammates": mates.reshape(k, -1),
+            "ball": torch.cat((fresh.ball_pos, fresh.ball_vel), dim=-1),
+        }
+        entries = {key: emitted.get(key).index_copy(0, rows, new) for key, new in new_rows.items()}
+        fills = {"status": int(Status.IN_GAME), "episode_cycle": 0, "cycles": 0, "decision": True}
+        fills.update({key: False for key in ("illegal_action", *_DONE_KEYS)})
+        entries.update({key: emitted.get(key).index_fill(0, rows, v) for key, v in fills.items()})
+        entries["observation"], entries["observation_raw"] = self._features
+        entries["teammate_type"] = emitted.get("teammate_type")  # unchanged, as was checked
+        self.action_spec.update_mask(entries["action_mask"])
+        self._last = (entries["observation"], entries["teammates"])
+        out = TensorDict(entries, batch_size=self.batch_size, device=self.device)
+        out.set("option", emitted.option())
+        return out
+
     def _observe(
         self,
         state: WorldState,
@@ -644,6 +670,15 @@ class _Emitted:
 
     def get(self, key) -> torch.Tensor:
         return self.tensors[key][0]
+
+    def option(self) -> TensorDict:
+        """The step's ``option`` entry, as a new tensordict of the same tensors."""
+        fields = {
+            key[1]: t
+            for key, (t, _) in self.tensors.items()
+            if isinstance(key, tuple) and key[0] == "option"
+        }
+        return TensorDict(fields, batch_size=self.state.batch_size, device=self.state.device)
 
     def holds(self, key, tensor: torch.Tensor) -> bool:
         """``tensor`` is this step's entry ``key``, unmodified since."""
