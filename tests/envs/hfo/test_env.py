@@ -52,7 +52,7 @@ def test_async_options_add_up_to_the_episode_returns():
         assert by_step < -900 or by_step > 400  # every episode ends with the -1000 / +1000
 
 
-@pytest.mark.parametrize("caller", ["as_returned", "written_in_place", "types_changed"])
+@pytest.mark.parametrize("caller", ["as_returned", "written_in_place", "replaced", "types_changed"])
 def test_partial_reset_merges_like_torchrl(caller):
     """HFOEnv merges a partial reset by row copies, taking whole the entries the caller still
     holds as the step returned them (merge_reset_rows); torchrl's own masked merge must give
@@ -79,6 +79,8 @@ def test_partial_reset_merges_like_torchrl(caller):
         out.set("extra", torch.arange(64.0)[:, None])  # only the caller's tensordict has it
         if caller == "written_in_place":
             out["ball"][~done[:, 0]] += 1.0
+        elif caller == "replaced":
+            out.set("ball", out["ball"] + 1.0)
         elif caller == "types_changed":
             env.set_teammate_types((torch.arange(64) + merged + 1) % len(env.teammate_names))
         before, before_too = out.clone(), out.clone()
@@ -91,6 +93,10 @@ def test_partial_reset_merges_like_torchrl(caller):
         assert (td["cycles"][rows] == 0).all() and (td["episode_cycle"][rows] == 0).all()
         assert td["decision"][rows].all() and not td["illegal_action"][rows].any()
         assert (td["status"][rows] == Status.IN_GAME).all() and not td["done"][rows].any()
+        assert torch.equal(td["teammate_type"][rows], env.teammate_types[rows])
+        assert torch.equal(
+            td["ball"][rows], torch.cat((env.state.ball_pos, env.state.ball_vel), -1)[rows]
+        )
         ours = merge_reset_rows(before_too, resets[-1], done)  # the plain row copies
         for key in theirs.keys(True, True):
             assert torch.equal(ours.get(key), theirs.get(key)), key
