@@ -317,10 +317,10 @@ class HFOEnv(EnvBase):
             fresh = restarts.state if installs else self.sim.state.index(rows)
             return self._restarted_observation(rows, fresh, emitted)
         zeros = torch.zeros(self.num_envs, 1, dtype=torch.int64, device=self.device)
-        out = self._observe(self.sim.state, cycles=zeros, decision=self._decide, illegal=zeros > 0)
-        out.update(self._done_flags(self.sim.state))
-        out.set("option", self._start.to_tensordict(self.batch_size, self.device))
-        return out
+        entries = self._observe(
+            self.sim.state, cycles=zeros, decision=self._decide, illegal=zeros > 0
+        )
+        return self._emit(entries, self._start.to_tensordict(self.batch_size, self.device))
 
     def _reset_proc_data(
         self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
@@ -369,10 +369,11 @@ class HFOEnv(EnvBase):
         # now; the reset that follows installs them
         self._restarts = _Restarts.draw(self._starts, state.done)
         self._refresh_features(state, refresh)
-        out = self._observe(state, cycles=cycles[:, None], decision=ended, illegal=illegal[:, None])
+        entries = self._observe(
+            state, cycles=cycles[:, None], decision=ended, illegal=illegal[:, None]
+        )
+        out = self._emit(entries, start.to_tensordict(self.batch_size, self.device))
         out.set("reward", reward[:, None])
-        out.set("option", start.to_tensordict(self.batch_size, self.device))
-        out.update(self._done_flags(state))
         self._emitted = _Emitted.of(out, state, self.teammate_types)
         return out
 
@@ -492,14 +493,11 @@ class HFOEnv(EnvBase):
         """The observation after a partial reset of the episodes ``rows`` (``[K]``) to the
         start states ``fresh`` when nothing else changed since the last step (``emitted``): the
         step's, those rows replaced by a new episode's (a decision, 0 cycles, in game)."""
-        k, n_off = rows.numel(), fresh.num_offense
         has_ball = self._has_ball(self.sim.state)[rows]
-        mates = torch.cat((fresh.player_pos[:, 1:n_off], fresh.body[:, 1:n_off, None]), dim=-1)
         new_rows = {
             "action_mask": self.actions.legal_mask(has_ball),
             "has_ball": has_ball[:, None],
-            "teammates": mates.reshape(k, -1),
-            "ball": torch.cat((fresh.ball_pos, fresh.ball_vel), dim=-1),
+            **_moving_entries(fresh),
         }
         entries = {key: emitted.get(key).index_copy(0, rows, new) for key, new in new_rows.items()}
         fills = {"status": int(Status.IN_GAME), "episode_cycle": 0, "cycles": 0, "decision": True}
@@ -507,11 +505,7 @@ class HFOEnv(EnvBase):
         entries.update({key: emitted.get(key).index_fill(0, rows, v) for key, v in fills.items()})
         entries["observation"], entries["observation_raw"] = self._features
         entries["teammate_type"] = emitted.get("teammate_type")  # unchanged, as was checked
-        self.action_spec.update_mask(entries["action_mask"])
-        self._last = (entries["observation"], entries["teammates"])
-        out = TensorDict(entries, batch_size=self.batch_size, device=self.device)
-        out.set("option", emitted.option())
-        return out
+        return self._emit(entries, emitted.option())
 
     def _observe(
         self,
@@ -519,36 +513,35 @@ class HFOEnv(EnvBase):
         cycles: torch.Tensor,
         decision: torch.Tensor,
         illegal: torch.Tensor,
-    ) -> TensorDict:
-        """The observation of ``state``, with the features :meth:`_refresh_features` keeps."""
+    ) -> dict[str, torch.Tensor]:
+        """The observation entries of every episode of ``state`` (done flags included), with
+        the features :meth:`_refresh_features` keeps."""
         normalized, raw = self._features
         has_ball = self._has_ball(state)
-        n_off = state.num_offense
-        mates = torch.cat(
-            (state.player_pos[:, 1:n_off], state.body[:, 1:n_off, None]), dim=-1
-        )  # [B, T, 3]
-        # episodes that are not deciding ignore their action: any is allowed for them
-        mask = self.actions.legal_mask(has_ball, decision)
-        self.action_spec.update_mask(mask)
-        self._last = (normalized, mates.reshape(self.num_envs, -1))
-        return TensorDict(
-            {
-                "observation": normalized,
-                "observation_raw": raw,
-                "action_mask": mask,
-                "has_ball": has_ball[:, None],
-                "teammates": mates.reshape(self.num_envs, -1),
-                "ball": torch.cat((state.ball_pos, state.ball_vel), dim=-1),
-                "teammate_type": self.teammate_types.clone(),
-                "status": state.status.clone(),
-                "cycles": cycles,
-                "episode_cycle": state.cycle.long()[:, None],
-                "illegal_action": illegal,
-                "decision": decision[:, None].clone(),
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return {
+            "observation": normalized,
+            "observation_raw": raw,
+            # episodes that are not deciding ignore their action: any is allowed for them
+            "action_mask": self.actions.legal_mask(has_ball, decision),
+            "has_ball": has_ball[:, None],
+            **_moving_entries(state),
+            "teammate_type": self.teammate_types.clone(),
+            "status": state.status.clone(),
+            "cycles": cycles,
+            "episode_cycle": state.cycle.long()[:, None],
+            "illegal_action": illegal,
+            "decision": decision[:, None].clone(),
+            **self._done_flags(state),
+        }
+
+    def _emit(self, entries: dict[str, torch.Tensor], option: TensorDict) -> TensorDict:
+        """The observation tensordict of ``entries`` and ``option``; the action spec's mask and
+        the start of the next decisions follow it."""
+        self.action_spec.update_mask(entries["action_mask"])
+        self._last = (entries["observation"], entries["teammates"])
+        out = TensorDict(entries, batch_size=self.batch_size, device=self.device)
+        out.set("option", option)
+        return out
 
     def _done_flags(self, state: WorldState) -> dict[str, torch.Tensor]:
         done = state.done
@@ -560,6 +553,17 @@ class HFOEnv(EnvBase):
             "terminated": (done & ~truncated)[:, None],
             "truncated": truncated[:, None],
         }
+
+
+def _moving_entries(state: WorldState) -> dict[str, torch.Tensor]:
+    """The ``teammates`` ``[K, 3T]`` and ``ball`` ``[K, 4]`` entries of the K episodes of
+    ``state``."""
+    n_off = state.num_offense
+    mates = torch.cat((state.player_pos[:, 1:n_off], state.body[:, 1:n_off, None]), dim=-1)
+    return {
+        "teammates": mates.reshape(state.batch_size, -1),
+        "ball": torch.cat((state.ball_pos, state.ball_vel), dim=-1),
+    }
 
 
 @dataclass(frozen=True)
@@ -639,7 +643,8 @@ def merge_reset_rows(
     """
     rows = reset.reshape(-1).nonzero().squeeze(1)  # [K]
     new_keys = list(tensordict_reset.keys(True, True))
-    for key in [k for k in tensordict.keys(True, True) if k not in set(new_keys)]:
+    new_set = set(new_keys)
+    for key in [key for key in tensordict.keys(True, True) if key not in new_set]:
         tensordict.set(key, tensordict.get(key).index_fill(0, rows, 0))
     for key in new_keys:
         value = tensordict_reset.get(key)

@@ -236,11 +236,19 @@ def pass_opening_angle(
     """
     origin_x, origin_y = _xy_last(passer.unsqueeze(-2).expand_as(receivers))
     rx, ry = _xy_last(receivers)
-    to_x, to_y = rx - origin_x, ry - origin_y
-    cone = torch.full_like(to_x, PASS_CONE)
-    reference, reach = torch.atan2(to_y, to_x) * _DEG, torch.hypot(to_x, to_y)
+    reference, lo, hi, reach = _pass_range(rx - origin_x, ry - origin_y)
     opp_x, opp_y = _xy_last(opponents)
-    return open_angles(origin_x, origin_y, reference, -cone, cone, opp_x, opp_y, reach)[0].t()
+    return open_angles(origin_x, origin_y, reference, lo, hi, opp_x, opp_y, reach)[0].t()
+
+
+def _pass_range(
+    to_x: torch.Tensor, to_y: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """For passes along ``(to_x, to_y)`` (each ``[...]``): the direction to the receiver, the
+    cone's bounds relative to it (deg) and the receiver's distance, ``(reference, lo, hi,
+    reach)``."""
+    cone = torch.full_like(to_x, PASS_CONE)
+    return torch.atan2(to_y, to_x) * _DEG, -cone, cone, torch.hypot(to_x, to_y)
 
 
 def goal_and_pass_angles(
@@ -265,16 +273,16 @@ def goal_and_pass_angles(
     q = x.shape[0]
     centre, goal_lo, goal_hi = _goal_range(x, y, server or ServerParams())
     to_x, to_y = x[1:] - x[:1], y[1:] - y[:1]  # [Q - 1, B] passer to receivers
-    cone = torch.full_like(to_x, PASS_CONE)
+    reference, pass_lo, pass_hi, reach = _pass_range(to_x, to_y)
     everyone = torch.full_like(x, math.inf)  # goal angles: every opponent blocks
     angle, dist = open_angles(
         torch.cat((x, x[:1].expand_as(to_x))),  # [2Q - 1, B]: goal rows, then pass rows
         torch.cat((y, y[:1].expand_as(to_y))),
-        torch.cat((centre, torch.atan2(to_y, to_x) * _DEG)),
-        torch.cat((goal_lo, -cone)),
-        torch.cat((goal_hi, cone)),
+        torch.cat((centre, reference)),
+        torch.cat((goal_lo, pass_lo)),
+        torch.cat((goal_hi, pass_hi)),
         opponents_x,
         opponents_y,
-        torch.cat((everyone, torch.hypot(to_x, to_y))),
+        torch.cat((everyone, reach)),
     )
     return angle[:q], angle[q:], dist[:, :q]
