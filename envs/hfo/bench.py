@@ -106,18 +106,26 @@ def _env_random_actions(preset: str, mode: str) -> Scenario:
         from envs.hfo.policies import RandomLegalPolicy
 
         env = make_env(preset, num_envs=batch_size, device=device, seed=seed, mode=mode)
-        policy = RandomLegalPolicy(seed, device)
-        holder = {"td": env.reset()}
-
-        def step() -> tuple[int, int, int]:
-            td = env.step(policy(holder["td"]))["next"]
-            done = td["done"]
-            holder["td"] = env.reset(td.set("_reset", done.clone())) if done.any() else td
-            return int(td["cycles"].sum()), int(done.sum()), int(td["decision"].sum())
-
-        return step
+        return _env_stepper(env, RandomLegalPolicy(seed, device))
 
     return build
+
+
+def _env_stepper(env, policy: Callable):
+    """A scenario step of ``env`` driven by ``policy``: one env step, then a partial reset of
+    the ended episodes, as a collector does."""
+    holder = {"td": env.reset()}
+
+    def step() -> tuple[int, int, int]:
+        td = env.step(policy(holder["td"]))["next"]
+        done = td["done"]
+        # counted before the reset, which writes the new episodes' rows (0 cycles) into ``td``:
+        # an episode that ended in this step played its last cycles too
+        counts = int(td["cycles"].sum()), int(done.sum()), int(td["decision"].sum())
+        holder["td"] = env.reset(td.set("_reset", done.clone())) if done.any() else td
+        return counts
+
+    return step
 
 
 SCENARIOS["sim/limited/random_commands"] = _random_commands("limited")

@@ -47,3 +47,27 @@ def test_unknown_names_and_no_rounds_are_refused(sleepy_scenarios):
         bench.compare_records("nope", "test/fast", 8, rounds=1, seconds=0.01)
     with pytest.raises(ValueError, match="rounds = 0"):
         bench.compare_records("test/slow", "test/fast", 8, rounds=0)
+
+
+def test_env_steps_count_the_cycles_of_the_episodes_they_end():
+    """The env scenario counts what each step played, the ended episodes' last cycles too (the
+    reset that follows writes 0 cycles into their rows of the same tensordict)."""
+    from envs.hfo.env import make_env
+    from envs.hfo.policies import RandomLegalPolicy
+
+    env = make_env("limited", num_envs=16, seed=3, mode="async")
+    played = []  # per step: (cycles summed over the batch, of them in ended episodes, decisions)
+    env_step = env.step
+
+    def recording_step(td):
+        nxt = env_step(td)["next"]
+        cycles, done = nxt["cycles"].squeeze(1), nxt["done"].squeeze(1)
+        played.append((int(cycles.sum()), int(cycles[done].sum()), int(nxt["decision"].sum())))
+        return td.set("next", nxt)
+
+    env.step = recording_step
+    step = bench._env_stepper(env, RandomLegalPolicy(3, "cpu"))
+    counts = [step() for _ in range(150)]
+    assert [(c, d) for c, _, d in counts] == [(c, d) for c, _, d in played]
+    assert sum(ended for _, ended, _ in played) > 0  # some steps ended episodes mid-count
+    assert sum(ended for _, ended, _ in counts) > 0
