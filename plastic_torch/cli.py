@@ -51,6 +51,11 @@ def _add_config_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--set", action="append", metavar="TABLE.KEY=VALUE", help="override a config field"
     )
+    parser.add_argument(
+        "--device",
+        default=None,
+        help="cpu, cuda, cuda:1, ...: where the stage runs (overrides the config's device)",
+    )
 
 
 def cmd_bench(args: argparse.Namespace) -> None:
@@ -117,7 +122,9 @@ def cmd_behaviors(args: argparse.Namespace) -> None:
 
     config = _hfo_config(args)
     name = args.config.stem if args.config else args.preset
-    report = behavior_report(config, episodes=args.episodes, seed=args.seed, device=args.device)
+    report = behavior_report(
+        config, episodes=args.episodes, seed=args.seed, device=args.device or "cpu"
+    )
     report.preset = name
     out = args.out or RUNS / "behaviors" / f"{name}.md"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -176,7 +183,12 @@ def cmd_soak(args: argparse.Namespace) -> dict:
     config = _hfo_config(args)
     with tqdm(total=args.episodes, unit="ep", disable=None, mininterval=5) as bar:
         record = soak(
-            config, args.episodes, args.num_envs, args.seed, args.device, progress=bar.update
+            config,
+            args.episodes,
+            args.num_envs,
+            args.seed,
+            args.device or "cpu",
+            progress=bar.update,
         )
     text = json.dumps(record, indent=1)
     print(text)
@@ -242,7 +254,6 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(behaviors)
     behaviors.add_argument("--episodes", type=int, default=2000, help="episodes per type")
     behaviors.add_argument("--seed", type=int, default=0)
-    behaviors.add_argument("--device", default="cpu")
     behaviors.add_argument("--out", type=Path, default=None, help="the markdown table's path")
     behaviors.set_defaults(func=cmd_behaviors)
 
@@ -259,7 +270,6 @@ def build_parser() -> argparse.ArgumentParser:
     soak.add_argument("--episodes", type=int, default=1_000_000)
     soak.add_argument("--num-envs", type=int, default=4096)
     soak.add_argument("--seed", type=int, default=0)
-    soak.add_argument("--device", default="cpu")
     soak.add_argument("--out", type=Path, default=None, help="also write the JSON record here")
     soak.set_defaults(func=cmd_soak)
 

@@ -118,10 +118,10 @@ def cross_play(
     row_of = torch.arange(r).repeat_interleave(c * slots)  # [N] slot -> row
     column_of = torch.arange(c).repeat_interleave(slots).repeat(r)  # [N] slot -> column
 
-    def act(choice: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
-        action = torch.zeros(choice.shape[0], dtype=torch.long)
+    def act(choice: torch.Tensor, td: TensorDictBase) -> torch.Tensor:  # choice on the CPU
+        action = torch.zeros(choice.shape[0], dtype=torch.long, device=td.device)
         for i in choice.unique().tolist():
-            at = (choice == i).nonzero().squeeze(1)
+            at = (choice == i).nonzero().squeeze(1).to(td.device)
             action[at] = act_by_row[i](td[at])
         return action
 

@@ -61,10 +61,10 @@ def library_actor(library: PolicyLibrary) -> Act:
 
     @torch.no_grad()
     def act(choice: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
-        obs, mask = td.get("observation"), td.get("action_mask")
-        q = torch.zeros(mask.shape)
+        obs, mask = td.get("observation"), td.get("action_mask")  # on the env's device
+        q = torch.zeros(mask.shape, device=mask.device)
         for entry in choice.unique().tolist():
-            rows = (choice == entry).nonzero().squeeze(1)
+            rows = (choice == entry).nonzero().squeeze(1).to(mask.device)
             module = library.combined.q if entry == COMBINED else library[library.names[entry]].q
             q[rows] = module.q_values(obs[rows])
         return masked_max(q, mask)[1]
@@ -109,6 +109,9 @@ def run_trials(
         episodes: per trial.
         act: maps the selector's choices to actions (default: greedy with the library's entry).
         allowed: ``[N, E]`` the entries each trial's library holds (None: all).
+
+    The env, the actions and the library's Q functions and models run on the env's device; the
+    selector and the bookkeeping stay on the CPU (a few ``[N]`` flags cross per step).
     """
     n = true_types.shape[0]
     if act is None:
@@ -123,28 +126,30 @@ def run_trials(
     played = torch.zeros(n, dtype=torch.long)
     tracks_belief = hasattr(selector, "belief") or selector.needs_likelihoods
     belief_log = torch.zeros(n, episodes, selector.num_entries) if tracks_belief else None
+    device = env.device
     td = env.reset()
-    action = torch.zeros(n, dtype=torch.long)
+    action = torch.zeros(n, dtype=torch.long, device=device)
     while bool((played < episodes).any()):
         # only the trials asked for a decision use their action: compute Q for those alone
-        deciding = td.get("decision").reshape(-1).nonzero().squeeze(1)
+        deciding = td.get("decision").reshape(-1).nonzero().squeeze(1)  # [K] on the device
         if deciding.numel() > 0:
             action = action.clone()
-            action[deciding] = act(selector.choose()[deciding], td[deciding])
+            action[deciding] = act(selector.choose()[deciding.cpu()], td[deciding]).to(device)
         out = env.step(td.set("action", action))["next"]
-        decision = out.get("decision").reshape(-1) & (played < episodes)
+        decision = out.get("decision").reshape(-1).cpu() & (played < episodes)
         if selector.needs_likelihoods and bool(decision.any()):
             rows = decision.nonzero().squeeze(1)
-            option = out.get("option")[rows]
+            at = rows.to(device)
+            option = out.get("option")[at]
             s = model_inputs(option.get("observation"), option.get("teammates"))
-            p = library.likelihoods(s, option.get("teammates"), out.get("teammates")[rows])
+            p = library.likelihoods(s, option.get("teammates"), out.get("teammates")[at])
             likelihood = torch.zeros(n, len(library))
-            likelihood[rows] = p.T  # [E, H] -> [H, E]
+            likelihood[rows] = p.T.cpu()  # [E, H] -> [H, E]
             selector.observe(likelihood, decision)
-        done = out.get("done").reshape(-1) & (played < episodes)
+        done = out.get("done").reshape(-1).cpu() & (played < episodes)
         if bool(done.any()):
             idx = done.nonzero().squeeze(1)
-            goal = out.get("status").reshape(-1) == GOAL
+            goal = out.get("status").reshape(-1).cpu() == GOAL
             scored[idx, played[idx]] = goal[idx]
             if belief_log is not None:
                 belief_log[idx, played[idx]] = selector.belief[idx]

@@ -11,8 +11,10 @@
 [workers]    # plastic_torch.workers.WorkerSettings: local or Ray workers for collect / evaluate
 ```
 
-Every table is optional (defaults apply); an unknown table or key is an error naming it and the
-allowed ones. ``apply_overrides`` (``--set fqi.iterations=10``) edits the document before loading.
+Top-level keys: ``name``, ``seed`` and ``device`` (``"cpu"``, ``"cuda"``, ``"cuda:1"``, ...: where
+every stage simulates, fits and evaluates; ``plastic <stage> --device`` overrides it). Every table
+is optional (defaults apply); an unknown table or key is an error naming it and the allowed ones.
+``apply_overrides`` (``--set fqi.iterations=10``) edits the document before loading.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from plastic_torch.q_function import QConfig
 from plastic_torch.teammate_model import TeammateModelConfig
 from plastic_torch.workers import WorkerSettings
 
-__all__ = ["EnvSettings", "ExperimentConfig", "TrainSettings", "load_experiment"]
+__all__ = ["EnvSettings", "ExperimentConfig", "TrainSettings", "check_device", "load_experiment"]
 
 SEVEN_STYLES = (
     "sharpshooter",
@@ -66,6 +68,7 @@ class TrainSettings:
 class ExperimentConfig:
     name: str = "limited"
     seed: int = 0
+    device: str = "cpu"  # where the stages run: the env, FQI, the library in evaluation
     hfo: dict[str, Any] = field(default_factory=lambda: {"preset": "limited"})
     env: EnvSettings = field(default_factory=EnvSettings)
     collect: CollectConfig = field(default_factory=CollectConfig)
@@ -84,7 +87,30 @@ class ExperimentConfig:
 
 
 _TABLES = {"hfo", "env", "collect", "q", "fqi", "model", "train", "workers"}
-_TOP = {"name", "seed"}
+_TOP = {"name", "seed", "device"}
+
+
+def check_device(device: str) -> str:
+    """``device`` if torch can run on it here; ValueError naming the problem otherwise."""
+    import torch
+
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, TypeError) as err:
+        raise ValueError(f"device = {device!r} is not a torch device ({err})") from None
+    if parsed.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(
+                f"device = {device!r}, but CUDA is not available here "
+                "(torch.cuda.is_available() is False); use device = 'cpu'"
+            )
+        if parsed.index is not None and parsed.index >= torch.cuda.device_count():
+            raise ValueError(
+                f"device = {device!r}, but this machine has {torch.cuda.device_count()} GPU(s)"
+            )
+    elif parsed.type != "cpu":
+        raise ValueError(f"device = {device!r}: the stages run on 'cpu' or 'cuda[:i]'")
+    return device
 
 
 def _strict(cls: type, data: dict[str, Any], table: str):
@@ -123,16 +149,30 @@ def load_experiment(
         q_config = QConfig.from_dict(q) if q else QConfig()
     except (TypeError, ValueError, KeyError) as err:
         raise ValueError(f"[q] {err}") from err
-    fqi = doc.get("fqi", {})
+    device = check_device(str(doc.get("device", "cpu")))
+    fqi = dict(doc.get("fqi", {}))
+    if "device" in fqi and fqi["device"] != device:
+        raise ValueError(
+            f"[fqi] device = {fqi['device']!r} differs from the experiment's device = {device!r}: "
+            "set the top-level device (or --device), which every stage uses"
+        )
+    fqi["device"] = device
+    workers = _strict(WorkerSettings, dict(doc.get("workers", {})), "workers")
+    if workers.backend == "ray" and device != "cpu":
+        raise ValueError(
+            f"workers.backend = 'ray' with device = {device!r}: Ray tasks are given no GPU here; "
+            "run GPU stages with the local backend"
+        )
     return ExperimentConfig(
         name=str(doc.get("name", Path(path).stem if path else "limited")),
         seed=int(doc.get("seed", 0)),
+        device=device,
         hfo=dict(doc.get("hfo", {"preset": "limited"})),
         env=_strict(EnvSettings, env, "env"),
         collect=_strict(CollectConfig, dict(doc.get("collect", {})), "collect"),
         q=q_config,
-        fqi=_strict(FQIConfig, dict(fqi), "fqi") if fqi else FQIConfig(),
+        fqi=_strict(FQIConfig, fqi, "fqi"),
         model=_strict(TeammateModelConfig, dict(doc.get("model", {})), "model"),
         train=_strict(TrainSettings, dict(doc.get("train", {})), "train"),
-        workers=_strict(WorkerSettings, dict(doc.get("workers", {})), "workers"),
+        workers=workers,
     )

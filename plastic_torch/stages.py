@@ -7,6 +7,7 @@ that imports ``envs``.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -18,7 +19,10 @@ def _experiment(args: argparse.Namespace):
     from plastic_torch.experiment import load_experiment
 
     tune_allocator()  # keep glibc from returning big buffers (cdist, batches) after each use
-    return load_experiment(args.config, args.set)
+    overrides = list(args.set or [])
+    if getattr(args, "device", None):  # --device beats the config and --set
+        overrides.append(f"device = {json.dumps(args.device)}")
+    return load_experiment(args.config, overrides)
 
 
 def _run_folder(exp) -> Path:
@@ -28,8 +32,6 @@ def _run_folder(exp) -> Path:
 
 def _writer(exp, stage: str):
     """A tensorboard run ``runs/<exp>__<seed>__<time>/`` with the config logged as text."""
-    import json
-
     from torch.utils.tensorboard import SummaryWriter
 
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -58,6 +60,7 @@ def _env_factory(exp, teammates, mode: str = "async"):
             config=config,
             off_ball_cycles=exp.env.off_ball_cycles,
             mode=mode,
+            device=exp.device,
         )
 
     return make
@@ -72,7 +75,7 @@ def _collect_shard(job: tuple) -> tuple:
 
     exp, teammate, i, k = job
     started = time.perf_counter()
-    policy = RandomLegalPolicy(exp.seed * 1_000_003 + 7919 * i + k + 1)
+    policy = RandomLegalPolicy(exp.seed * 1_000_003 + 7919 * i + k + 1, exp.device)
     data = play_shard(_env_factory(exp, teammate), policy, exp.collect, k)
     return data, time.perf_counter() - started
 
@@ -185,7 +188,7 @@ def _load_library(exp, folder: str = "library"):
     """The experiment's library, refused (LibraryError) when it does not fit its env."""
     from plastic_torch.library import PolicyLibrary
 
-    library = PolicyLibrary.load(_run_folder(exp) / folder)
+    library = PolicyLibrary.load(_run_folder(exp) / folder, device=exp.device)
     m = _library_meta(exp)
     library.check_compatible(m.feature_set, m.num_features, m.num_actions, m.num_teammates)
     return library
@@ -202,16 +205,18 @@ def _down_one(exp, trials: int, episodes: int, seed: int):
 
     config = HFOConfig.from_dict(exp.hfo, where="hfo")
     config = HFOConfig.from_dict({**exp.hfo, "num_offense": config.num_offense - 1}, where="hfo")
-    team = ScriptedTeam(config, list(exp.env.teammates))
+    team = ScriptedTeam(config, list(exp.env.teammates), device=exp.device)
     types = torch.randint(
         0, len(exp.env.teammates), (trials,), generator=torch.Generator().manual_seed(seed)
     )
-    batch = types.repeat_interleave(episodes)
-    match = ScriptedMatch(config, team, batch, len(batch), seed=seed, autoreset=False)
+    batch = types.repeat_interleave(episodes).to(exp.device)
+    match = ScriptedMatch(
+        config, team, batch, len(batch), device=exp.device, seed=seed, autoreset=False
+    )
     while not bool(match.state.done.all()):
         match.step()
     scored = (match.state.status == Status.GOAL).reshape(trials, episodes)
-    return EvalResult("down_one", scored, types)
+    return EvalResult("down_one", scored.cpu(), types)
 
 
 def _trial_types(exp, trials: int, num_types: int):
@@ -340,7 +345,7 @@ def _actors(exp, library) -> dict:
     actors = {name: greedy(library[name].q) for name in library.names}
     if library.combined is not None:
         actors["combined"] = greedy(library.combined.q)
-    random = RandomLegalPolicy(exp.seed + 11)
+    random = RandomLegalPolicy(exp.seed + 11, exp.device)
     heuristic = HeuristicPolicy(_feature_set(exp), _action_set(exp).num_teammates)
     actors["random"] = lambda td: random(td).get("action")  # td: a fresh sub-batch
     actors["heuristic"] = lambda td: heuristic(td).get("action")

@@ -47,3 +47,38 @@ def test_overrides_and_missing_file(tmp_path):
     assert (exp.fqi.iterations, exp.collect.episodes, exp.name) == (7, 12, "x")
     with pytest.raises(ValueError, match="does not exist"):
         load_experiment(tmp_path / "nope.toml")
+
+
+def test_the_device_reaches_fqi_and_cli_device_beats_the_config(tmp_path):
+    import argparse
+
+    from plastic_torch.stages import _experiment
+
+    exp = load_experiment(None)
+    assert exp.device == "cpu" and exp.fqi.device == "cpu"
+    path = tmp_path / "exp.toml"
+    path.write_text('device = "cpu"\n[fqi]\ndevice = "cpu"\n')  # the same device twice is fine
+    assert load_experiment(path).fqi.device == "cpu"
+    args = argparse.Namespace(config=path, set=["device='cuda:3'"], device="cpu")
+    assert _experiment(args).device == "cpu"  # --device over --set over the file
+
+
+@pytest.mark.parametrize(
+    ("overrides", "needle"),
+    [
+        (["device='meta'"], "device = 'meta': the stages run on 'cpu' or 'cuda"),
+        (["device='tpu'"], "device = 'tpu' is not a torch device"),
+        (["fqi.device='cuda'"], r"\[fqi\] device = 'cuda' differs from the experiment's device"),
+    ],
+)
+def test_bad_devices_name_the_problem(overrides, needle):
+    with pytest.raises(ValueError, match=needle):
+        load_experiment(None, overrides)
+
+
+@pytest.mark.skipif(
+    __import__("torch").cuda.is_available(), reason="checks the error on a machine without CUDA"
+)
+def test_cuda_without_a_gpu_is_refused_before_anything_runs():
+    with pytest.raises(ValueError, match="CUDA is not available here"):
+        load_experiment(None, ["device='cuda'"])

@@ -168,6 +168,7 @@ def test_the_script_does_not_plan_for_the_agent():
     assert held > 100  # the agent did hold the ball, and the script still left it alone
 
 
+@pytest.mark.cuda
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_check_env_specs_cuda():
     check_env_specs(make_env("limited", num_envs=8, device="cuda"))

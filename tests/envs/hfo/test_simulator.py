@@ -109,6 +109,7 @@ def test_soak_100k_episodes_full():
     assert counts[1:].sum() >= 100_000
 
 
+@pytest.mark.cuda
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 def test_runs_on_cuda_and_matches_cpu_statistics():
     config = HFOConfig.preset("limited")
