@@ -45,17 +45,28 @@ def _hfo_config(args: argparse.Namespace):
     return HFOConfig.from_dict(doc.get("hfo", {}), where=str(args.config or args.preset))
 
 
-def _add_config_args(parser: argparse.ArgumentParser) -> None:
+def _device(args: argparse.Namespace) -> str:
+    """``--device``, else the config's top-level ``device`` (after ``--set``), else cpu."""
+    from envs.hfo.params import load_toml
+    from plastic_torch.experiment import check_device
+
+    doc = load_toml(args.config) if args.config else {}
+    doc = apply_overrides(doc, args.set or [])
+    return check_device(str(args.device or doc.get("device", "cpu")))
+
+
+def _add_config_args(parser: argparse.ArgumentParser, device: bool = True) -> None:
     parser.add_argument("--config", type=Path, help="a TOML experiment config (configs/*.toml)")
     parser.add_argument("--preset", default="limited", help="HFO preset when no --config is given")
     parser.add_argument(
         "--set", action="append", metavar="TABLE.KEY=VALUE", help="override a config field"
     )
-    parser.add_argument(
-        "--device",
-        default=None,
-        help="cpu, cuda, cuda:1, ...: where the stage runs (overrides the config's device)",
-    )
+    if device:
+        parser.add_argument(
+            "--device",
+            default=None,
+            help="cpu, cuda, cuda:1, ...: where the command runs (beats the config's device)",
+        )
 
 
 def cmd_bench(args: argparse.Namespace) -> None:
@@ -122,9 +133,7 @@ def cmd_behaviors(args: argparse.Namespace) -> None:
 
     config = _hfo_config(args)
     name = args.config.stem if args.config else args.preset
-    report = behavior_report(
-        config, episodes=args.episodes, seed=args.seed, device=args.device or "cpu"
-    )
+    report = behavior_report(config, episodes=args.episodes, seed=args.seed, device=_device(args))
     report.preset = name
     out = args.out or RUNS / "behaviors" / f"{name}.md"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -187,7 +196,7 @@ def cmd_soak(args: argparse.Namespace) -> dict:
             args.episodes,
             args.num_envs,
             args.seed,
-            args.device or "cpu",
+            _device(args),
             progress=bar.update,
         )
     text = json.dumps(record, indent=1)
@@ -240,7 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=cmd_bench)
 
     render = sub.add_parser("render", help="PNG of a start state and a replay of one episode")
-    _add_config_args(render)
+    _add_config_args(render, device=False)  # replays are drawn on the CPU
     render.add_argument("--seed", type=int, default=0)
     render.add_argument("--max-cycles", type=int, default=None)
     render.add_argument("--out", type=Path, default=None, help="output folder")

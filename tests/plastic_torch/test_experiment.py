@@ -82,3 +82,25 @@ def test_bad_devices_name_the_problem(overrides, needle):
 def test_cuda_without_a_gpu_is_refused_before_anything_runs():
     with pytest.raises(ValueError, match="CUDA is not available here"):
         load_experiment(None, ["device='cuda'"])
+
+
+@pytest.mark.skipif(
+    __import__("torch").cuda.is_available(), reason="checks the error on a machine without CUDA"
+)
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["soak", "--episodes", "10", "--device", "cuda"],
+        ["soak", "--episodes", "10", "--set", "device='cuda'"],  # the config's device counts too
+        ["collect", "--set", "collect.episodes=1", "--device", "cuda"],
+    ],
+)
+def test_cli_refuses_an_unavailable_device_with_exit_2(argv, capsys, tmp_path, monkeypatch):
+    from plastic_torch.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    assert "CUDA is not available here" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()  # refused before anything was written
