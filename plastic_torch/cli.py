@@ -37,22 +37,26 @@ from plastic_torch.stages import (
 )
 
 
-def _hfo_config(args: argparse.Namespace):
-    from envs.hfo.params import HFOConfig, load_toml
+def _config_doc(args: argparse.Namespace) -> dict:
+    """The ``--config`` document (the ``--preset``'s when none) with ``--set`` applied."""
+    from envs.hfo.params import load_toml
 
     doc = load_toml(args.config) if args.config else {"hfo": {"preset": args.preset}}
-    doc = apply_overrides(doc, args.set or [])
+    return apply_overrides(doc, args.set or [])
+
+
+def _hfo_config(args: argparse.Namespace):
+    from envs.hfo.params import HFOConfig
+
+    doc = _config_doc(args)
     return HFOConfig.from_dict(doc.get("hfo", {}), where=str(args.config or args.preset))
 
 
 def _device(args: argparse.Namespace) -> str:
     """``--device``, else the config's top-level ``device`` (after ``--set``), else cpu."""
-    from envs.hfo.params import load_toml
     from plastic_torch.experiment import check_device
 
-    doc = load_toml(args.config) if args.config else {}
-    doc = apply_overrides(doc, args.set or [])
-    return check_device(str(args.device or doc.get("device", "cpu")))
+    return check_device(str(args.device or _config_doc(args).get("device", "cpu")))
 
 
 def _add_config_args(parser: argparse.ArgumentParser, device: bool = True) -> None:
