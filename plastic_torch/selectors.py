@@ -34,6 +34,7 @@ __all__ = [
     "PlasticSelector",
     "RandomSelector",
     "Selector",
+    "argmax_random_ties",
     "belief_update",
     "make_selector",
     "register_selector",
@@ -76,6 +77,17 @@ def belief_update(belief: torch.Tensor, likelihood: torch.Tensor, eta: float) ->
     loss = 1.0 - likelihood.clamp(0.0, 1.0)
     belief = belief * (1.0 - eta * loss)
     return belief / belief.sum(dim=-1, keepdim=True).clamp_min(1e-30)
+
+
+def argmax_random_ties(
+    score: torch.Tensor, allowed: torch.Tensor, tiebreak: torch.Tensor
+) -> torch.Tensor:
+    """Per row, the allowed entry of highest ``score``, exact ties going to the largest
+    ``tiebreak`` key: ``[N, E]`` each -> ``[N]``. With keys drawn uniformly, each of the tied
+    entries is equally likely (a plain ``argmax`` would always take the first)."""
+    best = score.masked_fill(~allowed, -torch.inf)
+    top = (best == best.amax(dim=1, keepdim=True)) & allowed  # [N, E]
+    return torch.where(top, tiebreak, -1.0).argmax(dim=1)
 
 
 def uniform_allowed(allowed: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
@@ -200,10 +212,10 @@ class BanditSelector(Selector):
 
     def _pick(self, mask: torch.Tensor | None = None) -> None:
         n = self.true_types.shape[0]
-        # untried arms first (ties broken at random), then the best mean
-        noise = torch.rand(n, self.num_entries, generator=self.generator) * 1e-6
-        score = torch.where(self.counts > 0, self.values, torch.full_like(self.values, 2.0)) + noise
-        greedy = score.masked_fill(~self.allowed, -torch.inf).argmax(dim=1)
+        # untried arms first, then the best mean; ties broken uniformly at random
+        score = torch.where(self.counts > 0, self.values, torch.full_like(self.values, 2.0))
+        tiebreak = torch.rand(n, self.num_entries, generator=self.generator)
+        greedy = argmax_random_ties(score, self.allowed, tiebreak)
         explore = torch.rand(n, generator=self.generator) < self.current_epsilon()
         random = uniform_allowed(self.allowed, self.generator)
         pick = torch.where(explore, random, greedy)
@@ -238,12 +250,22 @@ class PlasticSelector(Selector):
         prior: torch.Tensor | None = None,
     ):
         super().__init__(num_entries, episodes, seed)
-        if not 0.0 < eta <= 1.0:
-            raise ValueError(f"eta = {eta}: must lie in (0, 1]")
+        if not 0.0 < eta < 1.0:
+            raise ValueError(
+                f"eta = {eta}: must lie in (0, 1) (at 1 a likelihood of 0 zeroes a belief for "
+                "good; the paper uses 0.1)"
+            )
         self.eta = eta
         prior = torch.full((num_entries,), 1.0 / num_entries) if prior is None else prior
-        if prior.shape != (num_entries,) or (prior < 0).any() or prior.sum() <= 0:
-            raise ValueError(f"prior must be [{num_entries}] non-negative with a positive sum")
+        if (
+            prior.shape != (num_entries,)
+            or not bool(torch.isfinite(prior).all())
+            or bool((prior < 0).any())
+            or prior.sum() <= 0
+        ):
+            raise ValueError(
+                f"prior must be [{num_entries}] finite and non-negative with a positive sum"
+            )
         self.prior = prior / prior.sum()
 
     @property
@@ -253,6 +275,9 @@ class PlasticSelector(Selector):
     def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
         super().start_trials(true_types, allowed)
         n = self.true_types.shape[0]
+        # a trial's own order among entries of equal belief (the uniform prior's first pick):
+        # kept for the whole trial, uniformly random across trials
+        self.tiebreak = torch.rand(n, self.num_entries, generator=self.generator)
         if bool(self.allowed.all()):
             self.belief = self.prior.expand(n, -1).clone()  # [N, E]
             return
@@ -262,9 +287,10 @@ class PlasticSelector(Selector):
         self.belief = belief / belief.sum(dim=1, keepdim=True)
 
     def choose(self) -> torch.Tensor:
-        return self.belief.argmax(dim=1)
+        return argmax_random_ties(self.belief, self.allowed, self.tiebreak)
 
     def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
+        _check_likelihoods(likelihood, mask)
         updated = belief_update(self.belief, likelihood, self.eta)
         self.belief = torch.where(mask[:, None], updated, self.belief)
 
@@ -286,8 +312,18 @@ class BayesSelector(PlasticSelector):
         self.log_belief = self.belief.log()  # [N, E], -inf where not allowed
 
     def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
+        _check_likelihoods(likelihood, mask)
         step = likelihood.clamp(self.floor, 1.0).log()
         updated = self.log_belief + step
         updated = updated - updated.logsumexp(dim=1, keepdim=True)
         self.log_belief = torch.where(mask[:, None], updated, self.log_belief)
         self.belief = self.log_belief.exp()
+
+
+def _check_likelihoods(likelihood: torch.Tensor, mask: torch.Tensor) -> None:
+    """Refuse NaN or infinite likelihoods in the trials of ``mask``: one would spread through a
+    trial's beliefs for the rest of it."""
+    bad = ~torch.isfinite(likelihood) & mask[:, None]  # [N, E]
+    if bool(bad.any()):
+        trials = bad.any(dim=1).nonzero().squeeze(1)[:8].tolist()
+        raise ValueError(f"non-finite teammate-model likelihoods in trials {trials}")

@@ -222,6 +222,10 @@ class NearestNeighborModel(nn.Module):
                     f"teammate states must be [{s.shape[0]}, {self.teammate_dim}], "
                     f"got {tuple(t.shape)}"
                 )
+        for name, t in (("query states", s), *(("teammate states", t) for t in teammates)):
+            if not bool(torch.isfinite(t).all()):  # a NaN is nobody's nearest neighbour
+                bad = (~torch.isfinite(t)).any(dim=1).nonzero().squeeze(1)[:8].tolist()
+                raise ValueError(f"{name} hold NaN or inf values (rows {bad})")
 
     @torch.no_grad()
     def nearest(self, s: Tensor) -> tuple[Tensor, Tensor]:

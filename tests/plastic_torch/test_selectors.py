@@ -9,7 +9,9 @@ from plastic_torch.selectors import (
     COMBINED,
     SELECTORS,
     FixedSelector,
+    PlasticSelector,
     Selector,
+    argmax_random_ties,
     belief_update,
     make_selector,
     register_selector,
@@ -91,6 +93,65 @@ def test_bandit_tries_every_arm_then_exploits_with_decaying_epsilon():
     assert (bandit.counts.sum(dim=1)[:10] == 100).all() and (
         bandit.counts.sum(dim=1)[10:] == 99
     ).all()
+
+
+def test_ties_are_broken_uniformly_at_random():
+    score = torch.tensor([[1.0, 3.0, 3.0, 0.0, 3.0]]).expand(30_000, -1)
+    allowed = torch.tensor([[True, True, True, True, False]]).expand(30_000, -1)
+    tiebreak = torch.rand(30_000, 5, generator=torch.Generator().manual_seed(0))
+    picks = argmax_random_ties(score, allowed, tiebreak)
+    # entries 1 and 2 tie for the best allowed score (4 scores as high but is not allowed)
+    assert set(picks.tolist()) == {1, 2}
+    assert abs((picks == 1).float().mean().item() - 0.5) < 0.02
+
+
+def test_bandit_tries_untried_arms_in_a_uniformly_random_order():
+    # a float32 noise of 1e-6 on 2.0 once took 5 values only: first picks fell 0.24 .. 0.07
+    bandit = make_selector("bandit", num_entries=7, episodes=25, seed=1)
+    bandit.start_trials(torch.zeros(14_000, dtype=torch.long))
+    greedy_first = bandit.choose()  # epsilon = 0.1: a tenth of these are random, also uniform
+    counts = torch.bincount(greedy_first, minlength=7).float() / 14_000
+    assert (counts - 1 / 7).abs().max() < 0.015, counts
+    bandit.end_episode(torch.zeros(14_000, dtype=torch.bool))
+    second = bandit.choose()  # greedy rows avoid the arm just tried (its mean is 0 < 2)
+    assert (second != greedy_first).float().mean() > 0.85
+
+
+def test_plastic_first_pick_is_uniform_over_the_allowed_and_kept_while_beliefs_tie():
+    selector = make_selector("plastic", num_entries=4, episodes=10, seed=2)
+    allowed = torch.tensor([[True, False, True, True]]).expand(9_000, -1)
+    selector.start_trials(torch.zeros(9_000, dtype=torch.long), allowed)
+    first = selector.choose()
+    counts = torch.bincount(first, minlength=4).float() / 9_000
+    assert counts[1] == 0 and (counts[[0, 2, 3]] - 1 / 3).abs().max() < 0.02, counts
+    # equal likelihoods keep the beliefs tied: each trial keeps its own pick
+    selector.observe(torch.full((9_000, 4), 0.5), torch.ones(9_000, dtype=torch.bool))
+    assert torch.equal(selector.choose(), first)
+    # then the evidence decides, whatever the tie order was
+    p = torch.tensor([[0.1, 0.1, 0.9, 0.1]]).expand(9_000, -1)
+    selector.observe(p, torch.ones(9_000, dtype=torch.bool))
+    assert (selector.choose() == 2).all()
+
+
+def test_plastic_refuses_what_would_corrupt_its_beliefs():
+    with pytest.raises(ValueError, match=r"eta = 1.0: must lie in \(0, 1\)"):
+        PlasticSelector(3, 10, eta=1.0)
+    with pytest.raises(ValueError, match="finite"):
+        PlasticSelector(3, 10, prior=torch.tensor([0.5, float("nan"), 0.5]))
+    for name in ("plastic", "bayes"):
+        selector = make_selector(name, num_entries=3, episodes=10)
+        selector.start_trials(torch.zeros(4, dtype=torch.long))
+        p = torch.full((4, 3), 0.5)
+        p[2, 1] = float("nan")
+        before = selector.belief.clone()
+        with pytest.raises(
+            ValueError, match=r"non-finite teammate-model likelihoods in trials \[2\]"
+        ):
+            selector.observe(p, torch.ones(4, dtype=torch.bool))
+        assert torch.equal(selector.belief, before)  # nothing was updated
+        # a row outside the mask is not read
+        selector.observe(p, torch.tensor([True, True, False, True]))
+        assert torch.isfinite(selector.belief).all()
 
 
 def test_users_register_their_own_selector():

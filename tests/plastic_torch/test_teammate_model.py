@@ -141,6 +141,12 @@ def test_errors_are_clear():
         model.nearest(torch.zeros(3, 5))
     with pytest.raises(ValueError, match="teammate states"):
         model.likelihood(queries(b=3), torch.zeros(3, 3), torch.zeros(3, 2))
+    nan_query = queries(b=3)
+    nan_query[1, 2] = float("nan")  # no stored state is nearer than a NaN: it must not pass
+    with pytest.raises(ValueError, match=r"query states hold NaN or inf values \(rows \[1\]\)"):
+        model.nearest(nan_query)
+    with pytest.raises(ValueError, match="teammate states hold NaN"):
+        model.likelihood(queries(b=3), torch.full((3, 3), float("inf")), torch.zeros(3, 3))
     with pytest.raises(ValueError, match="before"):
         empty.fit(torch.zeros(5, 4), torch.zeros(4, 3), torch.zeros(5, 3))
     with pytest.raises(ValueError, match="capacity"):
