@@ -77,6 +77,11 @@ Version History:
       Later v1 commits made the step faster without changing the dynamics (trajectories equal
       to float rounding), but restarts now come from starts drawn ahead in blocks, so a seed
       gives other episodes than before (from the same distribution).
+    * v2: the simulator follows rcssserver and HFO where a review against their sources found
+      it did not: a ball collides with a player only if it ends the cycle within 0.385 m of it
+      (no sweep of its path: a fast ball can pass a player), and both are pushed apart about
+      their midpoint; dash directions are rounded to 45 deg (``dash_angle_step``); a ball both
+      sides have in reach counts towards the defense's capture.
 """
 
 from __future__ import annotations
@@ -108,7 +113,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v1"
+ENV_VERSION = "v2"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

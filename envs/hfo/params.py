@@ -71,6 +71,7 @@ class ServerParams:
     max_moment: float = 180.0  # deg, turn moment bound
     min_moment: float = -180.0
     dash_power_rate: float = 0.006  # accel per unit dash power
+    dash_angle_step: float = 45.0  # deg: dash directions are rounded to its multiples (0: any)
     side_dash_rate: float = 0.4  # dash rate at 90 deg off the body direction
     back_dash_rate: float = 0.6  # dash rate at 180 deg off the body direction
     kick_power_rate: float = 0.027  # accel per unit kick power

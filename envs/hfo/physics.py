@@ -262,9 +262,9 @@ def resolve_collisions(
     """Separate objects that met during the cycle's movement; objects that collided get
     ``v *= -0.1`` (rcssserver ``Stadium::collisions``).
 
-    * Ball and player: the ball's path relative to the player is swept, so a fast ball cannot
-      pass through a player; a ball that met a player is put back at the contact distance
-      (0.385 m) on the side it came from.
+    * Ball and player: closer than 0.385 m after the move (rcssserver tests the end positions
+      only: a fast ball can pass through a player it does not end near); both are pushed apart
+      about their midpoint, as in play-on ``Stadium::calcCollisionPos``.
     * Player and player: pairs closer than 0.6 m are pushed apart about their midpoint (one pass;
       rcssserver iterates up to 10 times, one pass separates every pair that overlaps no third).
     * Ball and goal post: the ball's path is swept against the two posts of the attacked goal; a
@@ -279,26 +279,20 @@ def resolve_collisions(
     n = pos.shape[1]
     factor = None  # [B, N] velocity factor, built on the first collision
 
-    # ball vs players: the closest approach of the ball's relative path
+    # ball vs players: overlaps at the end of the move, as rcssserver tests (a fast ball can
+    # pass a player it does not end near); both are pushed apart about their midpoint
     contact = server.player_size + server.ball_size
-    rel_end = pos[:, :1] - pos[:, 1:]  # [B, P, 2] player -> ball after the move
-    rel_move = (pos[:, :1] - prev_pos[:, :1]) - (pos[:, 1:] - prev_pos[:, 1:])  # [B, P, 2]
-    rel0 = rel_end - rel_move
-    t_star = (-(rel0 * rel_move).sum(-1) / vec_norm2(rel_move).clamp_min(1e-12)).clamp(0.0, 1.0)
-    closest = rel0 + t_star.unsqueeze(-1) * rel_move
-    met = (vec_norm2(closest) < contact**2).nonzero()  # [H, 2] (episode, player)
+    rel = pos[:, :1] - pos[:, 1:]  # [B, P, 2] player -> ball
+    met = (vec_norm2(rel) < contact**2).nonzero()  # [H, 2] (episode, player)
     if met.shape[0] > 0:
         b, p = met[:, 0], met[:, 1]
-        entered, t = segment_entry(rel0[b, p], rel_move[b, p], contact)
-        # a ball that leaves a player it touched has not collided; one that ends inside has
-        ends_inside = vec_norm2(rel_end[b, p]) < contact**2
-        keep = (entered | ends_inside).nonzero()[:, 0]
-        b, p, t = b[keep], p[keep], torch.where(entered[keep], t[keep], 1.0)
-        at = rel0[b, p] + t.unsqueeze(-1) * rel_move[b, p]  # [H, 2] relative contact point
-        at_norm = vec_norm(at).unsqueeze(-1)
-        away = torch.where(at_norm > 1e-9, at / at_norm.clamp_min(1e-9), table.tie_break)
-        pos = pos.clone()
-        pos[b, 0] = pos[b, 1 + p] + away * contact
+        d = rel[b, p]  # [H, 2]
+        dist = vec_norm(d).unsqueeze(-1)  # [H, 1]
+        unit = torch.where(dist > 1e-9, d / dist.clamp_min(1e-9), table.tie_break)
+        push = unit * (0.5 * (contact - dist))  # [H, 2], the ball's; the player gets -push
+        flat = pos.reshape(-1, 2)
+        flat = flat.index_add(0, b * n, push).index_add(0, b * n + 1 + p, -push)
+        pos = flat.view_as(pos)
         factor = torch.ones(pos.shape[:2], dtype=pos.dtype, device=pos.device)
         factor[b, 0] = server.collision_vel_factor
         factor[b, 1 + p] = server.collision_vel_factor
@@ -382,15 +376,19 @@ def step_physics(
     turned = turn_amount(angle, player_speed, server, u_turn if noisy else None)
     body = normalize_deg(state.body + is_turn * turned)
 
-    # 1b. dash: stamina first (a back dash, power < 0, costs twice), then the push
+    # 1b. dash: stamina first (a back dash, power < 0, costs twice), then the push, in the
+    # direction rounded to dash_angle_step (rcssserver 14+: 45 deg)
+    step = server.dash_angle_step
+    dash_angle = torch.round(angle / step) * step if step > 0 else angle  # (rint, as rcssserver)
     dash_power = is_dash * power
     back = (dash_power < 0).to(power.dtype)  # [B, P] 0/1
     need = dash_power.abs() * (1.0 + back)
     need = torch.minimum(need, state.stamina + server.extra_stamina)
     stamina = (state.stamina - need).clamp_min(0.0)
     dash_mag = need / (1.0 + back)  # |power| the stamina allowed
-    dash_accel = state.effort * dash_mag * dash_dir_rate(angle, server) * server.dash_power_rate
-    dash_dir = body + angle + 180.0 * back
+    dash_rate = dash_dir_rate(dash_angle, server)
+    dash_accel = state.effort * dash_mag * dash_rate * server.dash_power_rate
+    dash_dir = body + dash_angle + 180.0 * back
     player_accel = polar(dash_accel, dash_dir)  # [B, P, 2]
 
     # 1c. kick: only a ball within the kickable area moves (few players can kick: work on those)

@@ -131,7 +131,11 @@ def judge(prev_ball: torch.Tensor, state: WorldState, config: HFOConfig) -> Worl
         field_near = near[:, n_off + 1 :].any(dim=1)
     else:
         goalie_near = field_near = torch.zeros_like(offense_near)
-    defense_hold = torch.where(offense_near, 0, state.defense_hold + field_near.int())
+    # a ball both sides have in reach counts for the defense (HFO scans the offense first and
+    # stops at the first defender in reach)
+    defense_hold = torch.where(
+        field_near, state.defense_hold + 1, torch.where(offense_near, 0, state.defense_hold)
+    )
     captured = goalie_near | (defense_hold >= config.defender_capture_cycles)
 
     # 4. out of time

@@ -128,6 +128,11 @@ def test_forward_dash_approaches_1_m_per_cycle(world):
         (-90.0, 0.4, -90.0),
         (180.0, 0.6, 180.0),
         (45.0, 0.7, 45.0),
+        # rcssserver 14+ rounds the direction to dash_angle_step = 45 deg (rint)
+        (20.0, 1.0, 0.0),
+        (30.0, 0.7, 45.0),
+        (-118.0, 0.5, -135.0),
+        (157.6, 0.6, 180.0),
     ],
 )
 def test_dash_direction_rates(world, direction, rate, moved_dir):
@@ -238,16 +243,36 @@ def test_coincident_players_are_separated(world):
     assert (w.state.player_pos[0, 0] - w.state.player_pos[0, 1]).norm().item() >= 0.6 - 1e-5
 
 
+def test_ball_ending_inside_a_player_is_pushed_out_about_the_midpoint(world, server):
+    # rcssserver (play-on): the ball at 1.0 ends 0.2 m from the player, 0.185 m inside contact;
+    # both move half of that apart, and both velocities (after decay) are reversed to a tenth
+    w = world(ball=[0.0, 0.0], players=[[1.2, 0.0]], ball_vel=[1.0, 0.0])
+    w.step()
+    contact = server.player_size + server.ball_size
+    assert w.state.ball_pos[0, 0].item() == pytest.approx(1.0 - (contact - 0.2) / 2, abs=1e-5)
+    assert w.state.player_pos[0, 0, 0].item() == pytest.approx(1.2 + (contact - 0.2) / 2, abs=1e-5)
+    assert w.state.ball_vel[0, 0].item() == pytest.approx(-0.1 * 1.0 * 0.94, rel=1e-5)
+    assert w.state.player_vel[0, 0].abs().max().item() == 0.0
+
+
+def test_a_fast_ball_passes_a_player_it_does_not_end_near(world):
+    # rcssserver tests overlaps at the end of the move only: a ball at 2.5 m/cycle passing 0.1 m
+    # from a player ends 1.25 m beyond it and rolls on
+    w = world(ball=[0.0, 0.0], players=[[1.25, 0.1]], ball_vel=[2.5, 0.0])
+    w.step()
+    assert w.state.ball_pos[0, 0].item() == pytest.approx(2.5, abs=1e-5)
+    assert w.state.ball_vel[0, 0].item() == pytest.approx(2.5 * 0.94, rel=1e-5)
+    assert w.state.player_pos[0, 0].tolist() == pytest.approx([1.25, 0.1], abs=1e-6)
+
+
 @pytest.mark.parametrize("speed", [0.5, 1.5, 3.0])
-def test_ball_rolling_into_player_does_not_end_inside_or_pass(world, server, speed):
+def test_a_ball_never_ends_a_cycle_inside_a_player(world, server, speed):
     w = world(ball=[0.0, 0.0], players=[[4.0, 0.05]], ball_vel=[speed, 0.0])
     contact = server.player_size + server.ball_size
     for _ in range(10):
         w.step()
         gap = (w.state.ball_pos[0] - w.state.player_pos[0, 0]).norm().item()
         assert gap >= contact - 1e-5
-        assert w.state.ball_pos[0, 0].item() < w.state.player_pos[0, 0, 0].item()  # never through
-    assert w.state.ball_vel.norm().item() < 0.1 * speed  # it lost its speed in the collision
 
 
 @pytest.mark.parametrize("speed", [0.3, 1.0, 2.9])

@@ -68,11 +68,19 @@ def test_field_defender_captures_after_two_cycles(limited):
     assert status(run(limited, [30.0, 0.0], players, cycles=2)) == Status.CAPTURED_BY_DEFENSE
 
 
-def test_contested_ball_is_not_captured_by_a_field_defender(limited):
+def test_contested_ball_counts_for_the_defense(limited):
+    # HFO scans the offense first and stops at the first defender in reach: with both sides in
+    # reach the defender's count goes on, and two such cycles capture the ball
     players = [[29.2, 0.0], OFFENSE_FAR, GOALIE_HOME, [30.8, 0.0]]
-    s = run(limited, [30.0, 0.0], players, cycles=5)
-    assert status(s) == Status.IN_GAME
-    assert int(s.defense_hold[0]) == 0
+    s = run(limited, [30.0, 0.0], players, cycles=1)
+    assert status(s) == Status.IN_GAME and int(s.defense_hold[0]) == 1
+    assert status(run(limited, [30.0, 0.0], players, cycles=2)) == Status.CAPTURED_BY_DEFENSE
+
+
+def test_the_offense_alone_in_reach_restarts_the_defenders_count(limited):
+    offense_only = [[29.2, 0.0], OFFENSE_FAR, GOALIE_HOME, FIELD_FAR]
+    s = run(limited, [30.0, 0.0], offense_only, cycles=1, defense_hold=1)
+    assert status(s) == Status.IN_GAME and int(s.defense_hold[0]) == 0
 
 
 def test_untouched_ball_times_out_after_100_cycles(limited):
