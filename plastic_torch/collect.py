@@ -163,12 +163,15 @@ def shard_episodes(config: CollectConfig, k: int) -> int:
     return min(config.shard_episodes, config.episodes - k * config.shard_episodes)
 
 
-def missing_shards(folder: str | Path, config: CollectConfig) -> list[tuple[int, int]]:
+def missing_shards(
+    folder: str | Path, config: CollectConfig, env_version: str | None = None
+) -> list[tuple[int, int]]:
     """``(k, episodes)`` of the shards of ``folder`` not yet written (ValueError when the folder
-    holds data collected with other settings)."""
+    holds data collected with other settings, or, given ``env_version``, by another version of
+    the environment)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    done = _read_progress(folder, config)["shards"]
+    done = _read_progress(folder, config, env_version)["shards"]
     n_shards = -(-config.episodes // config.shard_episodes)
     return [(k, shard_episodes(config, k)) for k in range(n_shards) if _name(k) not in done]
 
@@ -189,10 +192,16 @@ def play_shard(
 
 
 def write_shard(
-    folder: str | Path, config: CollectConfig, k: int, data: TensorDict, seconds: float = 0.0
+    folder: str | Path,
+    config: CollectConfig,
+    k: int,
+    data: TensorDict,
+    seconds: float = 0.0,
+    env_version: str | None = None,
 ) -> None:
     """Shard ``k`` into ``folder`` atomically (a temporary folder renamed), then progress.json."""
     folder = Path(folder)
+    _read_progress(folder, config, env_version)  # refuse a folder of other settings first
     name = _name(k)
     tmp = folder / f".{name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -200,7 +209,7 @@ def write_shard(
     # a shard renamed by a run killed before it updated progress.json is not counted: replace it
     shutil.rmtree(folder / name, ignore_errors=True)
     os.replace(tmp, folder / name)
-    progress = _read_progress(folder, config)
+    progress = _read_progress(folder, config, env_version)
     progress["shards"][name] = {
         "episodes": shard_episodes(config, k),
         "transitions": data.shape[0],
@@ -213,14 +222,15 @@ def _name(k: int) -> str:
     return f"shard_{k:05d}"
 
 
-def _read_progress(folder: Path, config: CollectConfig) -> dict:
+def _read_progress(folder: Path, config: CollectConfig, env_version: str | None = None) -> dict:
     path = folder / "progress.json"
     wanted = asdict(config)
     if not path.exists():
-        progress = {"config": wanted, "shards": {}}
+        progress = {"config": wanted, "env_version": env_version, "shards": {}}
         _write_json(path, progress)
         return progress
     progress = json.loads(path.read_text())
+    check_env_version(folder, progress, env_version)
     fixed = ("episodes", "shard_episodes", "seed")
     changed = [k for k in fixed if progress["config"].get(k) != wanted[k]]
     if changed:
@@ -238,13 +248,28 @@ def _write_json(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def load_transitions(folder: str | Path) -> TensorDict:
-    """All finished shards of one type's folder, concatenated (in memory)."""
+def check_env_version(folder: Path, progress: dict, env_version: str | None) -> None:
+    """Refuse data that another version of the environment collected (``env_version`` None:
+    no check). Folders from before versions were recorded count as another version."""
+    found = progress.get("env_version")
+    if env_version is not None and found != env_version:
+        raise ValueError(
+            f"{folder} holds data collected by env {found or 'v1 or earlier (unrecorded)'}; "
+            f"this code is env {env_version}, whose dynamics differ. Collect again under another "
+            "experiment name (--set name=...) or remove the folder"
+        )
+
+
+def load_transitions(folder: str | Path, env_version: str | None = None) -> TensorDict:
+    """All finished shards of one type's folder, concatenated (in memory); given
+    ``env_version``, refused when another version of the environment collected them."""
     folder = Path(folder)
     path = folder / "progress.json"
     if not path.exists():
         raise FileNotFoundError(f"no collected data in {folder} (no progress.json)")
-    shards = json.loads(path.read_text())["shards"]
+    progress = json.loads(path.read_text())
+    check_env_version(folder, progress, env_version)
+    shards = progress["shards"]
     if not shards:
         raise ValueError(f"{folder} has no finished shard yet")
     parts = [TensorDict.load_memmap(str(folder / name)) for name in sorted(shards)]

@@ -209,6 +209,17 @@ class PolicyLibrary:
                 f"Train a library on this environment or configure the environment to match."
             )
 
+    def check_env_version(self, env_version: str) -> None:
+        """Raises LibraryError when another version of the environment, whose dynamics differ,
+        made the library's training data."""
+        found = self.meta.extra.get("env_version")
+        if found != env_version:
+            raise LibraryError(
+                f"library was trained on data from env {found or '(unrecorded)'}; this code is "
+                f"env {env_version}. Collect and train again under another experiment name "
+                "(--set name=...), or remove the run folder"
+            )
+
     def to(self, device: str | torch.device) -> PolicyLibrary:
         """Moves every Q function and teammate model to ``device``; returns self."""
         for entry in [*self.entries.values(), *([self.combined] if self.combined else [])]:

@@ -82,6 +82,7 @@ def _collect_shard(job: tuple) -> tuple:
 
 def cmd_collect(args: argparse.Namespace) -> Path:
     """The missing shards of every type, on the configured workers, written as they finish."""
+    from envs.hfo.env import ENV_VERSION
     from plastic_torch.collect import missing_shards, write_shard
     from plastic_torch.workers import make_pool
 
@@ -91,12 +92,12 @@ def cmd_collect(args: argparse.Namespace) -> Path:
     jobs = [
         (exp, teammate, i, k)
         for i, teammate in enumerate(types)
-        for k, _ in missing_shards(root / teammate, exp.collect)
+        for k, _ in missing_shards(root / teammate, exp.collect, ENV_VERSION)
     ]
     started = time.perf_counter()
     with make_pool(exp.workers) as pool:
         for (_, teammate, _, k), (data, seconds) in pool.run(_collect_shard, jobs):
-            write_shard(root / teammate, exp.collect, k, data, seconds)
+            write_shard(root / teammate, exp.collect, k, data, seconds, ENV_VERSION)
             print(
                 f"{teammate}: shard {k}, {data.shape[0]} transitions in {seconds:.1f} s "
                 f"-> {root / teammate}"
@@ -151,6 +152,7 @@ def _combined_subsets(datasets: list, per_type: int | None, seed: int) -> list:
 def cmd_train(args: argparse.Namespace) -> Path:
     import torch
 
+    from envs.hfo.env import ENV_VERSION
     from plastic_torch.collect import load_transitions
     from plastic_torch.library import LibraryEntry, PolicyLibrary
     from plastic_torch.train import fit_policy, fit_teammate_model
@@ -161,7 +163,7 @@ def cmd_train(args: argparse.Namespace) -> Path:
     writer = _writer(exp, "train")
     entries, datasets = [], []
     for teammate in exp.env.teammates:
-        data = load_transitions(folder / "data" / teammate)
+        data = load_transitions(folder / "data" / teammate, ENV_VERSION)
         datasets.append(data)
         started = time.perf_counter()
         q, history = fit_policy(data, exp.q, exp.fqi, num_actions, writer=writer)
@@ -191,6 +193,7 @@ def _load_library(exp, folder: str = "library"):
     library = PolicyLibrary.load(_run_folder(exp) / folder, device=exp.device)
     m = _library_meta(exp)
     library.check_compatible(m.feature_set, m.num_features, m.num_actions, m.num_teammates)
+    library.check_env_version(m.extra["env_version"])
     return library
 
 
@@ -415,6 +418,7 @@ def _leave_one_out_combined(exp):
     same per-type subsets as the combined policy), trained once and kept in ``library_loo/``."""
     import torch
 
+    from envs.hfo.env import ENV_VERSION
     from plastic_torch.collect import load_transitions
     from plastic_torch.library import LibraryEntry, PolicyLibrary
     from plastic_torch.train import fit_policy
@@ -422,7 +426,7 @@ def _leave_one_out_combined(exp):
     folder = _run_folder(exp)
     if (folder / "library_loo" / "manifest.json").exists():
         return _load_library(exp, "library_loo")
-    datasets = [load_transitions(folder / "data" / t) for t in exp.env.teammates]
+    datasets = [load_transitions(folder / "data" / t, ENV_VERSION) for t in exp.env.teammates]
     subsets = _combined_subsets(datasets, exp.train.combined_per_type, exp.seed)
     del datasets
     entries = []
@@ -505,12 +509,13 @@ def cmd_capacity(args: argparse.Namespace) -> Path:
     """The teammate-model capacity study (speed and accuracy) -> results/capacity.{json,md}."""
     import json
 
+    from envs.hfo.env import ENV_VERSION
     from plastic_torch.collect import load_transitions
     from plastic_torch.model_study import capacity_study
 
     exp = _experiment(args)
     folder = _run_folder(exp)
-    datasets = {t: load_transitions(folder / "data" / t) for t in exp.env.teammates}
+    datasets = {t: load_transitions(folder / "data" / t, ENV_VERSION) for t in exp.env.teammates}
     capacities = [int(c) for c in args.capacities.split(",")]
     records = capacity_study(datasets, capacities, exp.model, args.test_episodes)
     out = _results(exp, args)

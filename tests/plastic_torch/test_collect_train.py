@@ -12,10 +12,17 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from envs.hfo.env import make_env
 from envs.hfo.policies import RandomLegalPolicy
-from plastic_torch.collect import CollectConfig, collect_type, load_transitions
+from plastic_torch.collect import (
+    CollectConfig,
+    collect_type,
+    load_transitions,
+    missing_shards,
+    write_shard,
+)
 from plastic_torch.library import LibraryError, PolicyLibrary
 from tests.plastic_torch.tiny_experiment import tiny_config
 
@@ -50,6 +57,30 @@ def test_collect_refuses_a_folder_with_other_settings(tmp_path):
         collect_type(
             tmp_path, "formation", factory, RandomLegalPolicy(0), other, log=lambda _: None
         )
+
+
+def test_data_from_another_env_version_is_refused_and_kept(tmp_path):
+    config = CollectConfig(episodes=20, num_envs=16, shard_episodes=10, frames_per_batch=8)
+    folder = tmp_path / "formation"
+    assert [k for k, _ in missing_shards(folder, config, "v2")] == [0, 1]
+    data = TensorDict({"x": torch.arange(5.0)}, batch_size=[5])
+    write_shard(folder, config, 0, data, env_version="v2")
+    assert [k for k, _ in missing_shards(folder, config, "v2")] == [1]
+    assert len(load_transitions(folder, "v2")) == 5
+    for call in (
+        lambda: missing_shards(folder, config, "v3"),
+        lambda: load_transitions(folder, "v3"),
+        lambda: write_shard(folder, config, 1, data.clone(), env_version="v3"),
+    ):
+        with pytest.raises(ValueError, match=r"collected by env v2; this code is env v3"):
+            call()
+    assert len(load_transitions(folder)) == 5  # nothing was lost; no version given, no check
+    assert sorted(p.name for p in folder.iterdir()) == ["progress.json", "shard_00000"]
+    progress = json.loads((folder / "progress.json").read_text())
+    del progress["env_version"]  # a folder from before versions were recorded
+    (folder / "progress.json").write_text(json.dumps(progress))
+    with pytest.raises(ValueError, match=r"env v1 or earlier \(unrecorded\)"):
+        load_transitions(folder, "v2")
 
 
 SMOKE = tiny_config("t", episodes=200, shard_episodes=50, capacity=5000)

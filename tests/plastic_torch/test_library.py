@@ -158,6 +158,17 @@ def test_check_compatible_names_every_mismatch_for_a_full_hfo_env():
     assert "num_actions" not in msg
 
 
+def test_a_library_from_another_env_version_is_refused():
+    lib = PolicyLibrary(LibraryMeta("paper", F, A, 1, "limited", {"env_version": "v2"}))
+    lib.check_env_version("v2")
+    with pytest.raises(LibraryError, match=r"env v1; this code is env v2"):
+        PolicyLibrary(
+            LibraryMeta("paper", F, A, 1, "limited", {"env_version": "v1"})
+        ).check_env_version("v2")
+    with pytest.raises(LibraryError, match=r"\(unrecorded\)"):
+        PolicyLibrary(META).check_env_version("v2")
+
+
 @pytest.mark.parametrize("name", ["agent2d/q.pt", "helios/model.pt"])
 def test_a_truncated_tensor_file_raises_library_error_naming_it(tmp_path, name):
     make_library().save(tmp_path / "lib")
