@@ -139,21 +139,28 @@ def collect_type(
     policy: Policy,
     config: CollectConfig,
     log: Callable[[str], None] = print,
+    env_version: str | None = None,
 ) -> Path:
     """Collect ``config.episodes`` episodes with one teammate type into ``root/type_name``.
 
     Args:
         make_env: ``(seed, num_envs) -> env`` whose episodes all play with this type.
         policy: the exploration policy (``tensordict -> tensordict`` with ``action``).
+        env_version: recorded in the folder and checked on resume (None: this code's
+            ``envs.hfo.env.ENV_VERSION``).
 
     Returns:
         The type's folder. Running again with the same arguments continues an interrupted run.
     """
+    if env_version is None:
+        from envs.hfo.env import ENV_VERSION
+
+        env_version = ENV_VERSION
     folder = Path(root) / type_name
-    for k, episodes in missing_shards(folder, config):
+    for k, episodes in missing_shards(folder, config, env_version):
         started = time.perf_counter()
         data = play_shard(make_env, policy, config, k)
-        write_shard(folder, config, k, data, time.perf_counter() - started)
+        write_shard(folder, config, k, data, time.perf_counter() - started, env_version)
         log(f"{type_name}: shard {k} {episodes} episodes, {data.shape[0]} transitions")
     return folder
 
@@ -254,7 +261,7 @@ def check_env_version(folder: Path, progress: dict, env_version: str | None) -> 
     found = progress.get("env_version")
     if env_version is not None and found != env_version:
         raise ValueError(
-            f"{folder} holds data collected by env {found or 'v1 or earlier (unrecorded)'}; "
+            f"{folder} holds data collected by env {found or 'of an unrecorded version'}; "
             f"this code is env {env_version}, whose dynamics differ. Collect again under another "
             "experiment name (--set name=...) or remove the folder"
         )

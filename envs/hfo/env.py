@@ -81,7 +81,9 @@ Version History:
       it did not: a ball collides with a player only if it ends the cycle within 0.385 m of it
       (no sweep of its path: a fast ball can pass a player), and both are pushed apart about
       their midpoint; dash directions are rounded to 45 deg (``dash_angle_step``); a ball both
-      sides have in reach counts towards the defense's capture.
+      sides have in reach counts towards the defense's capture. Limited HFO's ``press``
+      defense dashes at power 92 (was 100), which keeps the all-scripted 2v2 team at 0.305.
+      Run folders record the version and refuse data or libraries of another.
 """
 
 from __future__ import annotations

@@ -158,10 +158,11 @@ def go_to(
     """Turn to the target, then dash at it; do nothing once within ``tolerance``.
 
     A player already running (faster than ``SIDE_DASH_SPEED``) towards a target up to
-    ``SIDE_DASH_ANGLE`` off its body dashes in the target's direction (rcssserver 15's
-    omnidirectional dash, at the side rate) instead of stopping to turn, so that a moving target
-    (the ball) does not make it alternate turns and dashes. The dash power falls near the target
-    so that the player does not run past it.
+    ``SIDE_DASH_ANGLE`` off its body dashes towards the target (rcssserver 15's omnidirectional
+    dash) instead of stopping to turn, so that a moving target (the ball) does not make it
+    alternate turns and dashes. The server rounds the direction to ``dash_angle_step`` (45 deg):
+    a target less than 22.5 deg off gets a forward dash, one further off a 45 deg dash at its
+    lower rate. The dash power falls near the target so that the player does not run past it.
 
     Args:
         pos, vel, target: ``[..., 2]``; body: ``[...]`` deg.

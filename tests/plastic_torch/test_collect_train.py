@@ -14,7 +14,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from envs.hfo.env import make_env
+from envs.hfo.env import ENV_VERSION, make_env
 from envs.hfo.policies import RandomLegalPolicy
 from plastic_torch.collect import (
     CollectConfig,
@@ -44,6 +44,8 @@ def test_collect_gives_exactly_the_requested_episodes(tmp_path):
     last.scatter_reduce_(0, data["episode"], torch.arange(len(data)), reduce="amax")
     assert data["done"][last].all()  # ... with its last transition
     assert (data["tau"] >= 1).all() and torch.isfinite(data["observation"]).all()
+    progress = json.loads((tmp_path / "formation" / "progress.json").read_text())
+    assert progress["env_version"] == ENV_VERSION  # recorded, so a later version refuses it
     # a second run finds everything done and adds nothing
     collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, log=lambda _: None)
     assert len(load_transitions(tmp_path / "formation")) == len(data)
@@ -79,7 +81,7 @@ def test_data_from_another_env_version_is_refused_and_kept(tmp_path):
     progress = json.loads((folder / "progress.json").read_text())
     del progress["env_version"]  # a folder from before versions were recorded
     (folder / "progress.json").write_text(json.dumps(progress))
-    with pytest.raises(ValueError, match=r"env v1 or earlier \(unrecorded\)"):
+    with pytest.raises(ValueError, match=r"env of an unrecorded version"):
         load_transitions(folder, "v2")
 
 

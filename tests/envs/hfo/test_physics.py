@@ -265,14 +265,17 @@ def test_a_fast_ball_passes_a_player_it_does_not_end_near(world):
     assert w.state.player_pos[0, 0].tolist() == pytest.approx([1.25, 0.1], abs=1e-6)
 
 
-@pytest.mark.parametrize("speed", [0.5, 1.5, 3.0])
-def test_a_ball_never_ends_a_cycle_inside_a_player(world, server, speed):
+@pytest.mark.parametrize("speed", [0.5, 1.5])
+def test_a_ball_rolling_into_a_player_bounces_and_never_ends_inside(world, server, speed):
     w = world(ball=[0.0, 0.0], players=[[4.0, 0.05]], ball_vel=[speed, 0.0])
     contact = server.player_size + server.ball_size
+    bounced = False
     for _ in range(10):
         w.step()
         gap = (w.state.ball_pos[0] - w.state.player_pos[0, 0]).norm().item()
         assert gap >= contact - 1e-5
+        bounced |= w.state.ball_vel[0, 0].item() < 0  # the collision reversed it
+    assert bounced
 
 
 @pytest.mark.parametrize("speed", [0.3, 1.0, 2.9])
