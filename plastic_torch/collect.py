@@ -260,8 +260,9 @@ def check_env_version(folder: Path, progress: dict, env_version: str | None) -> 
     no check). Folders from before versions were recorded count as another version."""
     found = progress.get("env_version")
     if env_version is not None and found != env_version:
+        by = f"env {found}" if found else "an unrecorded env version"
         raise ValueError(
-            f"{folder} holds data collected by env {found or 'of an unrecorded version'}; "
+            f"{folder} holds data collected by {by}; "
             f"this code is env {env_version}, whose dynamics differ. Collect again under another "
             "experiment name (--set name=...) or remove the folder"
         )

@@ -81,7 +81,9 @@ def test_data_from_another_env_version_is_refused_and_kept(tmp_path):
     progress = json.loads((folder / "progress.json").read_text())
     del progress["env_version"]  # a folder from before versions were recorded
     (folder / "progress.json").write_text(json.dumps(progress))
-    with pytest.raises(ValueError, match=r"env of an unrecorded version"):
+    with pytest.raises(
+        ValueError, match=r"collected by an unrecorded env version; this code is env v2"
+    ):
         load_transitions(folder, "v2")
 
 
