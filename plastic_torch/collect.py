@@ -208,7 +208,7 @@ def write_shard(
 ) -> None:
     """Shard ``k`` into ``folder`` atomically (a temporary folder renamed), then progress.json."""
     folder = Path(folder)
-    _read_progress(folder, config, env_version)  # refuse a folder of other settings first
+    progress = _read_progress(folder, config, env_version)  # refuses other settings first
     name = _name(k)
     tmp = folder / f".{name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -216,7 +216,6 @@ def write_shard(
     # a shard renamed by a run killed before it updated progress.json is not counted: replace it
     shutil.rmtree(folder / name, ignore_errors=True)
     os.replace(tmp, folder / name)
-    progress = _read_progress(folder, config, env_version)
     progress["shards"][name] = {
         "episodes": shard_episodes(config, k),
         "transitions": data.shape[0],

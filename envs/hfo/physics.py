@@ -252,6 +252,25 @@ def segment_entry(rel0: torch.Tensor, move: torch.Tensor, radius: float | torch.
     return hit, t.clamp(0.0, 1.0)
 
 
+def _push_apart(pos, factor, b, i, j, d, contact, table: ObjectTable, server: ServerParams):
+    """Push objects ``i`` and ``j`` of episodes ``b`` (``[H]`` each, or an int) apart about
+    their midpoint to ``contact`` m, ``d`` (``[H, 2]``) being ``pos_i - pos_j``
+    (rcssserver ``calcCollisionPos``), and mark both for ``v *= collision_vel_factor``.
+
+    Returns the new ``pos`` ``[B, N, 2]`` and ``factor`` ``[B, N]`` (made when None).
+    """
+    n = pos.shape[1]
+    dist = vec_norm(d).unsqueeze(-1)  # [H, 1]
+    unit = torch.where(dist > 1e-9, d / dist.clamp_min(1e-9), table.tie_break)
+    push = unit * (0.5 * (contact - dist))  # [H, 2]: i's; j gets -push
+    flat = pos.reshape(-1, 2).index_add(0, b * n + i, push).index_add(0, b * n + j, -push)
+    if factor is None:
+        factor = torch.ones(pos.shape[:2], dtype=pos.dtype, device=pos.device)
+    factor[b, i] = server.collision_vel_factor
+    factor[b, j] = server.collision_vel_factor
+    return flat.view_as(pos), factor
+
+
 def resolve_collisions(
     prev_pos: torch.Tensor,
     pos: torch.Tensor,
@@ -276,26 +295,16 @@ def resolve_collisions(
         prev_pos: ``[B, N, 2]`` positions before the movement.
         pos, vel: ``[B, N, 2]`` after the movement.
     """
-    n = pos.shape[1]
     factor = None  # [B, N] velocity factor, built on the first collision
 
     # ball vs players: overlaps at the end of the move, as rcssserver tests (a fast ball can
-    # pass a player it does not end near); both are pushed apart about their midpoint
+    # pass a player it does not end near)
     contact = server.player_size + server.ball_size
     rel = pos[:, :1] - pos[:, 1:]  # [B, P, 2] player -> ball
     met = (vec_norm2(rel) < contact**2).nonzero()  # [H, 2] (episode, player)
     if met.shape[0] > 0:
         b, p = met[:, 0], met[:, 1]
-        d = rel[b, p]  # [H, 2]
-        dist = vec_norm(d).unsqueeze(-1)  # [H, 1]
-        unit = torch.where(dist > 1e-9, d / dist.clamp_min(1e-9), table.tie_break)
-        push = unit * (0.5 * (contact - dist))  # [H, 2], the ball's; the player gets -push
-        flat = pos.reshape(-1, 2)
-        flat = flat.index_add(0, b * n, push).index_add(0, b * n + 1 + p, -push)
-        pos = flat.view_as(pos)
-        factor = torch.ones(pos.shape[:2], dtype=pos.dtype, device=pos.device)
-        factor[b, 0] = server.collision_vel_factor
-        factor[b, 1 + p] = server.collision_vel_factor
+        pos, factor = _push_apart(pos, factor, b, 0, 1 + p, rel[b, p], contact, table, server)
 
     # player vs player: overlaps after the move
     i, j = table.pair_i, table.pair_j  # [K] player-player pairs, object indices, i < j
@@ -303,17 +312,8 @@ def resolve_collisions(
     hits = (vec_norm2(diff) < table.pair_contact2).nonzero()  # [H, 2] (episode, pair)
     if hits.shape[0] > 0:
         b, k = hits[:, 0], hits[:, 1]
-        d = diff[b, k]  # [H, 2]
-        dist = vec_norm(d).unsqueeze(-1)  # [H, 1]
-        unit = torch.where(dist > 1e-9, d / dist.clamp_min(1e-9), table.tie_break)
-        push = unit * (0.5 * (table.pair_contact[k, None] - dist))  # [H, 2]
-        flat = pos.reshape(-1, 2)
-        flat = flat.index_add(0, b * n + i[k], push).index_add(0, b * n + j[k], -push)
-        pos = flat.view_as(pos)
-        if factor is None:
-            factor = torch.ones(pos.shape[:2], dtype=pos.dtype, device=pos.device)
-        factor[b, i[k]] = server.collision_vel_factor
-        factor[b, j[k]] = server.collision_vel_factor
+        contact_k = table.pair_contact[k, None]
+        pos, factor = _push_apart(pos, factor, b, i[k], j[k], diff[b, k], contact_k, table, server)
     if factor is not None:
         vel = vel * factor[..., None]
 
