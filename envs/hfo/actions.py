@@ -5,7 +5,8 @@ The agent is offense player 0. Action indices, with T teammates (1 in limited, 3
 ====================  =====================================================================
 index                 action
 ====================  =====================================================================
-0                     SHOOT -- the safest of 25 targets across the goal mouth, at 2.7 m/cycle
+0                     SHOOT -- the safest of 25 points across the goal mouth (on the goal line,
+                      0.5 m inside the posts), at 2.7 m/cycle
 1                     SHORT_DRIBBLE -- kick the ball 3 m ahead in the safest of 16 directions
                       (favouring the goal) and follow it until it is in reach again
 2                     LONG_DRIBBLE -- kick it 10 m ahead the same way and chase it
@@ -38,7 +39,13 @@ import torch
 
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm, vec_norm2
-from envs.hfo.skills import AgentPlan, Intercept, kick_margins, kick_speed_for_arrival
+from envs.hfo.skills import (
+    AgentPlan,
+    Intercept,
+    kick_margins,
+    kick_speed_for_arrival,
+    safest_shot,
+)
 from envs.hfo.state import WorldState
 
 __all__ = [
@@ -218,7 +225,8 @@ def _best_kicks(ball, opponents, kind, server: ServerParams):
     """``[H, 2]`` target and ``[H]`` speed of the safest kick for each row's ``kind`` (``[H]``:
     0 shoot, 1 short dribble, 2 long dribble), all rows' candidates in one margin search.
 
-    A shot takes the safest of ``SHOT_TARGETS`` points across the goal mouth at ``SHOT_SPEED``;
+    A shot takes the safest of ``SHOT_TARGETS`` points across the goal mouth at ``SHOT_SPEED``
+    (:func:`~envs.hfo.skills.safest_shot`);
     a dribble the best of ``DRIBBLE_DIRECTIONS`` directions, scored by closeness to the goal's
     direction plus a little safety, inside the half field. Dribble rows are padded to the shots'
     candidate count with candidates that are never chosen.
@@ -244,7 +252,9 @@ def _best_kicks(ball, opponents, kind, server: ServerParams):
     dribble_score = torch.where(
         inside & is_direction, turn_score + 0.1 * (-margin).clamp(max=5.0), -math.inf
     )
-    best = torch.where(shot[:, None], -margin, dribble_score).argmax(dim=1)  # [H]
+    best = torch.where(
+        shot, safest_shot(margin, shot_targets[:, 1]), dribble_score.argmax(dim=1)
+    )  # [H]
     return targets.gather(1, best[:, None, None].expand(H, 1, 2))[:, 0], speed
 
 
@@ -256,7 +266,9 @@ def _kick_candidates(server: ServerParams, device: torch.device):
     C, D = SHOT_TARGETS, DRIBBLE_DIRECTIONS
     half = server.goal_half_width - 0.5
     ys = torch.linspace(-half, half, C, device=device)
-    shot_targets = torch.stack((torch.full_like(ys, server.goal_line_x + 1.0), ys), -1)
+    # on the goal line itself: a point behind it would put an oblique shot's crossing outside
+    # the near post
+    shot_targets = torch.stack((torch.full_like(ys, server.goal_line_x), ys), -1)
     turns = torch.linspace(-180.0, 180.0, D + 1, device=device)[:-1]  # [D] deg
     turns = torch.cat((turns, turns[:1].expand(C - D)))  # [C], padded
     return shot_targets, turns, torch.cos(torch.deg2rad(turns)), torch.arange(C, device=device) < D

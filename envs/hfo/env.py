@@ -84,6 +84,11 @@ Version History:
       sides have in reach counts towards the defense's capture. Limited HFO's ``press``
       defense dashes at power 92 (was 100), which keeps the all-scripted 2v2 team at 0.305.
       Run folders record the version and refuse data or libraries of another.
+    * v3: shots aim at points on the goal line. Their targets used to lie 1 m behind it, so an
+      oblique shot at a near-post target crossed the line outside the post: depending on the
+      type, 20-75 % of the scripted teams' shots went out of bounds (the behaviour report's kick
+      table), and the agent's SHOOT had the same fault. Every team scores more (all-scripted
+      2v2: 0.305 -> 0.38).
 """
 
 from __future__ import annotations
@@ -115,7 +120,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v2"
+ENV_VERSION = "v3"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

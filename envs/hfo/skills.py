@@ -8,7 +8,8 @@
   along the ball's decaying path;
 * :func:`reach_cycles` -- a player's time to get within kicking reach of a point;
 * :func:`kick_margins` -- for candidate kicks (shots, passes, dribbles), how many cycles before
-  the ball the quickest opponent could reach its path (negative: the kick is safe by that much).
+  the ball the quickest opponent could reach its path (negative: the kick is safe by that much);
+* :func:`safest_shot` -- which of the shot targets across the goal mouth to take.
 
 Skills return :class:`Action` triples ``(kind, power, angle)`` of ``[B, P]`` tensors that can be
 mixed per player with :meth:`Action.select` and turned into :class:`~envs.hfo.state.Commands`.
@@ -37,6 +38,7 @@ __all__ = [
     "kick_speed_for_arrival",
     "kick_to",
     "reach_cycles",
+    "safest_shot",
     "turn_to",
 ]
 
@@ -47,6 +49,7 @@ REACTION_CYCLES = 1.0  # cycles a player loses to turn and accelerate before it 
 RUN_SPEED = 1.0  # m/cycle, a player's top running speed (0.6 / (1 - 0.4))
 FRONT_SPOT = 0.7  # m, centre distance at which a collecting kick leaves the ball
 COLLECT_TURN = 60.0  # deg, the furthest a collecting kick moves the ball round the kicker
+SAFE_ENOUGH = 5.0  # cycles: a kick this far ahead of every opponent is not made safer by more
 
 
 @dataclass(frozen=True)
@@ -358,3 +361,12 @@ def kick_margins(
         opponent_radius = opponent_radius[:, None, None]
     reach = reach_cycles(gap - opponent_radius, server)  # [H, C, S, O]
     return (arrive[..., None] - reach).amax(dim=(2, 3))
+
+
+def safest_shot(margin: torch.Tensor, target_y: torch.Tensor) -> torch.Tensor:
+    """``[H, C]`` :func:`kick_margins` of shots at targets ``target_y`` (``[C]``, m across the
+    goal mouth) -> ``[H]`` the index of the one to take: the safest, where a margin beyond
+    ``SAFE_ENOUGH`` cycles counts no more, and among equally safe shots the one nearest the
+    goal's centre (the ball's noise sends a shot at a post wide more often)."""
+    safety = (-margin).clamp(max=SAFE_ENOUGH)
+    return (safety - 1e-3 * target_y.abs()).argmax(dim=1)

@@ -39,6 +39,7 @@ from envs.hfo.skills import (
     kick_margins,
     kick_speed_for_arrival,
     kick_to,
+    safest_shot,
 )
 from envs.hfo.state import WorldState
 
@@ -47,7 +48,7 @@ __all__ = ["STYLES", "OffenseStyle", "sample_styles", "style_offense"]
 SHOT_TARGETS = 9  # points across the goal mouth
 SHOT_SPEED = 2.7  # m/cycle, the strongest one-kick shot
 DRIBBLE_TURNS = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0)  # deg off the goal direction
-GOAL_SIDE_INSET = 0.7  # m, shot targets stay this far inside the posts
+GOAL_SIDE_INSET = 0.7  # m, shot targets (on the goal line) stay this far inside the posts
 
 
 @dataclass(frozen=True)
@@ -243,10 +244,11 @@ def _decide(
     opponents = state.player_pos[b, n_off:]  # [H, O, 2]
     H, dev = b.shape[0], b.device
 
-    # shots: the safest of the targets across the goal mouth
+    # shots: the safest of the targets across the goal mouth, on the goal line (a point behind
+    # it would put an oblique shot's crossing outside the near post)
     half = server.goal_half_width - GOAL_SIDE_INSET
     ys = torch.linspace(-half, half, SHOT_TARGETS, device=dev)
-    shots = torch.stack((torch.full_like(ys, server.goal_line_x + 1.0), ys), -1).expand(H, -1, -1)
+    shots = torch.stack((torch.full_like(ys, server.goal_line_x), ys), -1).expand(H, -1, -1)
     shot_speed = torch.full((H, SHOT_TARGETS), SHOT_SPEED, device=dev)
     goal_dist = vec_norm(torch.tensor([server.goal_line_x, 0.0], device=dev) - ball)
 
@@ -275,7 +277,8 @@ def _decide(
     shot_margin, pass_margin, drib_margin = margins.split(
         [SHOT_TARGETS, n_off, len(DRIBBLE_TURNS)], dim=1
     )
-    best_shot_margin, best_shot = shot_margin.min(dim=1)
+    best_shot = safest_shot(shot_margin, ys)  # [H]
+    best_shot_margin = shot_margin.gather(1, best_shot[:, None])[:, 0]
     can_shoot = (goal_dist <= _param(style, "shoot_range")) & (
         best_shot_margin <= -_param(style, "shoot_safety")
     )
