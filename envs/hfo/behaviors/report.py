@@ -4,7 +4,9 @@ For each type, ``episodes`` episodes of a team of that type (every attacker scri
 preset's defense; per type the scoring rate and end-status mix, passes / shots / dribbles per
 episode, the mean distance to the goal of its shots, and the mean spread of its off-ball
 attackers (their distance to the ball), each with a 95 % confidence interval. :func:`distinct_pairs`
-checks that every pair of types differs in at least one statistic beyond its 95 % interval.
+checks that every pair of types differs in at least one statistic beyond its 95 % interval. A
+second table says where the passes and shots went (:mod:`~envs.hfo.behaviors.kick_outcomes`): the
+fraction of them that reached a teammate, an opponent, went out of play, scored.
 
 ``plastic behaviors --preset limited --episodes 2000`` writes the table.
 """
@@ -16,12 +18,13 @@ from dataclasses import dataclass, field
 
 import torch
 
+from envs.hfo.behaviors.kick_outcomes import KINDS, OUTCOMES, KickOutcomes
 from envs.hfo.behaviors.offense import STYLES
 from envs.hfo.behaviors.team import ScriptedMatch, ScriptedTeam, TeammateSpec
 from envs.hfo.params import HFOConfig
 from envs.hfo.state import Status
 
-__all__ = ["STATS", "BehaviorReport", "behavior_report", "distinct_pairs"]
+__all__ = ["KICK_COLUMNS", "STATS", "BehaviorReport", "behavior_report", "distinct_pairs"]
 
 #: The statistics of the report, in table order.
 STATS = (
@@ -37,6 +40,17 @@ STATS = (
     "cycles",
 )
 Z95 = 1.959964
+#: The kick table's columns: (kind, outcome) pairs of :class:`KickOutcomes`, as fractions of the
+#: kicks of that kind.
+KICK_COLUMNS = (
+    ("pass", "teammate"),
+    ("pass", "opponent"),
+    ("pass", "kicker"),
+    ("pass", "out_of_bounds"),
+    ("shot", "goal"),
+    ("shot", "opponent"),
+    ("shot", "out_of_bounds"),
+)
 
 
 @dataclass
@@ -47,6 +61,10 @@ class TypeStats:
     episodes: int
     mean: dict[str, float] = field(default_factory=dict)
     half_width: dict[str, float] = field(default_factory=dict)
+    kicks: dict[str, int] = field(default_factory=dict)
+    """Passes and shots followed to their end, by kind."""
+    kick_fraction: dict[tuple[str, str], tuple[float, float]] = field(default_factory=dict)
+    """``(kind, outcome)`` -> (fraction of that kind's kicks, its 95 % half-width)."""
 
 
 @dataclass
@@ -79,6 +97,26 @@ class BehaviorReport:
         ]
         for (a, b), (stat, ratio) in pairs.items():
             lines.append(f"| {a} vs {b} | {stat} | {ratio:.1f} |")
+        return "\n".join(lines) + "\n\n" + self._kick_table()
+
+    def _kick_table(self) -> str:
+        names = [f"{kind} {outcome}" for kind, outcome in KICK_COLUMNS]
+        lines = [
+            "Where the kicks went: each column is a fraction of that type's passes (or shots), "
+            "by what happened first after the kick -- another attacker or a defender had the "
+            "ball in reach, the kicker kicked it again, or the episode ended (goal, out of "
+            "bounds); ± 95 % CI over episodes.",
+            "",
+            "| type | passes | shots | " + " | ".join(names) + " |",
+            "|---" * (len(names) + 3) + "|",
+        ]
+        for t in self.types:
+            cells = [
+                "n/a" if math.isnan(f) else f"{f:.3f} ± {h:.3f}"
+                for f, h in (t.kick_fraction[c] for c in KICK_COLUMNS)
+            ]
+            counts = f"{t.kicks['pass']} | {t.kicks['shot']}"
+            lines.append(f"| {t.name} | {counts} | " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
 
@@ -116,6 +154,7 @@ def behavior_report(
     team = ScriptedTeam(config, teammates, device=device)
     n_types = len(team.types)
     per_type: list[dict[str, list[torch.Tensor]]] = [{s: [] for s in STATS} for _ in range(n_types)]
+    kicks: list[dict[tuple[str, str], list[torch.Tensor]]] = [{} for _ in range(n_types)]
     done_per_type, part = 0, 0
     while done_per_type < episodes:
         per_chunk = max(1, min(episodes - done_per_type, chunk // n_types))
@@ -123,18 +162,24 @@ def behavior_report(
         match = ScriptedMatch(
             config, team, types, len(types), device=device, seed=seed + part, autoreset=False
         )
+        tracker = KickOutcomes(len(types), config.num_offense, config.server, match.state.device)
         while not bool(match.state.done.all()):
+            before, passes, shots = match.state, match.memory.passes, match.memory.shots
             match.step()
+            memory = match.memory
+            tracker.observe(before, match.state, memory.passes > passes, memory.shots > shots)
         values = _episode_stats(match)
         for i in range(n_types):
             sel = (types == i).to(match.state.device)
             for s in STATS:
                 per_type[i][s].append(values[s][sel].cpu())
+            for key, count in tracker.counts.items():
+                kicks[i].setdefault(key, []).append(count[sel].cpu())
         done_per_type += per_chunk
         part += 1
 
     summaries = []
-    for name, values in zip(team.names, per_type):
+    for name, values, kick_counts in zip(team.names, per_type, kicks):
         stats = TypeStats(name=name, episodes=episodes)
         for s in STATS:
             x = torch.cat(values[s])
@@ -143,9 +188,35 @@ def behavior_report(
             stats.mean[s] = float(x.mean()) if len(x) else math.nan
             sd = float(x.std()) if len(x) > 1 else math.nan
             stats.half_width[s] = Z95 * sd / math.sqrt(n)
+        _summarise_kicks(stats, {key: torch.cat(v) for key, v in kick_counts.items()})
         summaries.append(stats)
     name = preset if isinstance(preset, str) else "custom"
     return BehaviorReport(preset=name, episodes=episodes, seed=seed, types=summaries)
+
+
+def _summarise_kicks(stats: TypeStats, counts: dict[tuple[str, str], torch.Tensor]) -> None:
+    """Fill ``stats.kicks`` and ``stats.kick_fraction`` from per-episode outcome counts ``[n]``."""
+    for kind in KINDS:
+        total = sum(counts[(kind, outcome)] for outcome in OUTCOMES).double()  # [n]
+        stats.kicks[kind] = int(total.sum())
+        for outcome in OUTCOMES:
+            stats.kick_fraction[(kind, outcome)] = _pooled_fraction(
+                counts[(kind, outcome)].double(), total
+            )
+
+
+def _pooled_fraction(hits: torch.Tensor, totals: torch.Tensor) -> tuple[float, float]:
+    """``sum(hits) / sum(totals)`` over episodes (``[n]`` each) and its 95 % half-width by the
+    delta method (a ratio estimator: an episode's kicks are not independent of each other)."""
+    n, total = totals.numel(), float(totals.sum())
+    if total == 0:
+        return math.nan, math.nan
+    ratio = float(hits.sum()) / total
+    if n < 2:
+        return ratio, math.nan
+    residual = hits - ratio * totals
+    se = math.sqrt(float((residual**2).sum()) / (n * (n - 1))) / (total / n)
+    return ratio, Z95 * se
 
 
 def distinct_pairs(report: BehaviorReport) -> dict[tuple[str, str], tuple[str, float]]:

@@ -19,6 +19,7 @@ from envs.hfo.behaviors import (
     resolve_teammate,
     sample_styles,
 )
+from envs.hfo.behaviors.kick_outcomes import OUTCOMES
 from envs.hfo.behaviors.report import STATS, behavior_report, distinct_pairs
 from envs.hfo.params import HFOConfig
 from envs.hfo.skills import Action
@@ -134,6 +135,22 @@ def test_behavior_report_scoring_is_plausible(limited_report):
     for t in limited_report.types:
         total = sum(t.mean[s] for s in ("goal", "captured", "out_of_bounds", "out_of_time"))
         assert total == pytest.approx(1.0)
+
+
+def test_behavior_report_follows_every_kick_to_its_end(limited_report):
+    # the released passes and shots (the team's own counters) are in the kick table, once;
+    # two attackers kicking in one cycle send one ball, followed once (a few in 1,000)
+    for t in limited_report.types:
+        for kind, stat in (("pass", "passes"), ("shot", "shots")):
+            released = round(t.mean[stat] * t.episodes)
+            assert 0.99 * released <= t.kicks[kind] <= released
+        for kind in ("pass", "shot"):
+            if t.kicks[kind]:
+                total = sum(t.kick_fraction[(kind, o)][0] for o in OUTCOMES)
+                assert total == pytest.approx(1.0)
+        # most passes reach a teammate (limited 2v2: 0.8-1.0 by type)
+        assert t.kick_fraction[("pass", "teammate")][0] > 0.5 or t.kicks["pass"] < 30
+    assert "pass teammate" in limited_report.to_markdown()
 
 
 @pytest.mark.slow
