@@ -40,6 +40,7 @@ import torch
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm, vec_norm2
 from envs.hfo.skills import (
+    SAFE_ENOUGH,
     AgentPlan,
     Intercept,
     kick_margins,
@@ -250,7 +251,7 @@ def _best_kicks(ball, opponents, kind, server: ServerParams):
     x, y = targets[..., 0], targets[..., 1]
     inside = (x > 1.0) & (x < server.goal_line_x - 1.0) & (y.abs() < server.pitch_width / 2 - 1.0)
     dribble_score = torch.where(
-        inside & is_direction, turn_score + 0.1 * (-margin).clamp(max=5.0), -math.inf
+        inside & is_direction, turn_score + 0.1 * (-margin).clamp(max=SAFE_ENOUGH), -math.inf
     )
     best = torch.where(
         shot, safest_shot(margin, shot_targets[:, 1]), dribble_score.argmax(dim=1)

@@ -85,10 +85,11 @@ Version History:
       defense dashes at power 92 (was 100), which keeps the all-scripted 2v2 team at 0.305.
       Run folders record the version and refuse data or libraries of another.
     * v3: shots aim at points on the goal line. Their targets used to lie 1 m behind it, so an
-      oblique shot at a near-post target crossed the line outside the post: depending on the
-      type, 20-75 % of the scripted teams' shots went out of bounds (the behaviour report's kick
-      table), and the agent's SHOOT had the same fault. Every team scores more (all-scripted
-      2v2: 0.305 -> 0.38).
+      oblique shot at a near-post target crossed the line outside the post: in full HFO
+      20-75 % of the scripted teams' shots went out of bounds, depending on the type (the
+      behaviour report's kick table, 300 episodes per type), and the agent's SHOOT had the same
+      fault. Of equally safe targets the most central is taken (``skills.safest_shot``). The
+      all-scripted 2v2 team went from 0.305 to 0.362 (``plastic sanity``, 2,000 episodes).
 """
 
 from __future__ import annotations

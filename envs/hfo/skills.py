@@ -366,7 +366,9 @@ def kick_margins(
 def safest_shot(margin: torch.Tensor, target_y: torch.Tensor) -> torch.Tensor:
     """``[H, C]`` :func:`kick_margins` of shots at targets ``target_y`` (``[C]``, m across the
     goal mouth) -> ``[H]`` the index of the one to take: the safest, where a margin beyond
-    ``SAFE_ENOUGH`` cycles counts no more, and among equally safe shots the one nearest the
-    goal's centre (the ball's noise sends a shot at a post wide more often)."""
-    safety = (-margin).clamp(max=SAFE_ENOUGH)
-    return (safety - 1e-3 * target_y.abs()).argmax(dim=1)
+    ``SAFE_ENOUGH`` cycles counts no more, and of the equally safe ones the nearest the goal's
+    centre (the ball's noise sends a shot at a post wide more often)."""
+    safety = (-margin).clamp(max=SAFE_ENOUGH)  # [H, C]
+    safest = safety >= safety.amax(dim=1, keepdim=True) - 1e-6
+    centred = -target_y.abs().expand_as(safety)
+    return torch.where(safest, centred, -math.inf).argmax(dim=1)

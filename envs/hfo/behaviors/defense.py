@@ -43,7 +43,8 @@ class DefenseStyle:
 
 DEFENSES: dict[str, DefenseStyle] = {
     # dash power 92: with v2's contested-ball rule (a ball both sides reach counts for the
-    # defense) an all-scripted 2v2 team scores 0.30 (0.19 at full power)
+    # defense) an all-scripted 2v2 team scored 0.30 (0.19 at full power); after v3's shot fix
+    # it scores 0.36 (``plastic sanity``, 2,000 episodes)
     "press": DefenseStyle(dash_power=92.0, mark_distance=1.5, goalie_courage=1.0),
     "zonal": DefenseStyle(
         dash_power=75.0, mark_distance=2.5, double_press=True, goalie_courage=0.0

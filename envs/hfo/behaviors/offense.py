@@ -33,6 +33,7 @@ from envs.hfo.geometry import direction_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
 from envs.hfo.skills import (
+    SAFE_ENOUGH,
     AgentPlan,
     Intercept,
     Plan,
@@ -278,9 +279,8 @@ def _decide(
         [SHOT_TARGETS, n_off, len(DRIBBLE_TURNS)], dim=1
     )
     best_shot = safest_shot(shot_margin, ys)  # [H]
-    best_shot_margin = shot_margin.gather(1, best_shot[:, None])[:, 0]
     can_shoot = (goal_dist <= _param(style, "shoot_range")) & (
-        best_shot_margin <= -_param(style, "shoot_safety")
+        shot_margin.amin(dim=1) <= -_param(style, "shoot_safety")
     )
     is_me = torch.arange(n_off, device=dev)[None] == p[:, None]
     forward_ok = (lead[..., 0] >= me[:, None, 0] - 1.0) | (
@@ -297,7 +297,7 @@ def _decide(
     can_pass = best_pass_score > -math.inf
     inside = _inside(drib, server)
     drib_ok = inside & (drib_margin <= -_param(style, "dribble_safety")[:, None])
-    safety = (-drib_margin).clamp(max=5.0)  # beyond 5 cycles, safer is no better
+    safety = (-drib_margin).clamp(max=SAFE_ENOUGH)  # beyond it, safer is no better
     drib_score = torch.where(drib_ok, torch.cos(torch.deg2rad(turns)) + 0.05 * safety, -math.inf)
     best_drib_score, best_drib = drib_score.max(dim=1)
     can_dribble = (best_drib_score > -math.inf) & (_param(style, "dribble_length") > 0.5)

@@ -24,7 +24,7 @@ from envs.hfo.behaviors.team import ScriptedMatch, ScriptedTeam, TeammateSpec
 from envs.hfo.params import HFOConfig
 from envs.hfo.state import Status
 
-__all__ = ["KICK_COLUMNS", "STATS", "BehaviorReport", "behavior_report", "distinct_pairs"]
+__all__ = ["STATS", "BehaviorReport", "behavior_report", "distinct_pairs"]
 
 #: The statistics of the report, in table order.
 STATS = (
@@ -40,17 +40,7 @@ STATS = (
     "cycles",
 )
 Z95 = 1.959964
-#: The kick table's columns: (kind, outcome) pairs of :class:`KickOutcomes`, as fractions of the
-#: kicks of that kind.
-KICK_COLUMNS = (
-    ("pass", "teammate"),
-    ("pass", "opponent"),
-    ("pass", "kicker"),
-    ("pass", "out_of_bounds"),
-    ("shot", "goal"),
-    ("shot", "opponent"),
-    ("shot", "out_of_bounds"),
-)
+_PLURAL = {"pass": "passes", "shot": "shots"}
 
 
 @dataclass
@@ -100,23 +90,27 @@ class BehaviorReport:
         return "\n".join(lines) + "\n\n" + self._kick_table()
 
     def _kick_table(self) -> str:
-        names = [f"{kind} {outcome}" for kind, outcome in KICK_COLUMNS]
+        """Where the passes and the shots went: one table per kind, a row per type, the
+        outcomes as fractions of that type's kicks of that kind (each row sums to 1)."""
         lines = [
-            "Where the kicks went: each column is a fraction of that type's passes (or shots), "
-            "by what happened first after the kick -- another attacker or a defender had the "
-            "ball in reach, the kicker kicked it again, or the episode ended (goal, out of "
-            "bounds); ± 95 % CI over episodes.",
-            "",
-            "| type | passes | shots | " + " | ".join(names) + " |",
-            "|---" * (len(names) + 3) + "|",
+            "Where the kicks went: the fraction of each type's passes (then shots) by what "
+            "happened first after the kick, at the end of a cycle -- a goal, out of bounds, a "
+            "defender or another attacker had the ball in reach, the kicker kicked it again, "
+            "or the episode ended otherwise; ± 95 % CI over episodes "
+            "(`envs/hfo/behaviors/kick_outcomes.py`).",
         ]
-        for t in self.types:
-            cells = [
-                "n/a" if math.isnan(f) else f"{f:.3f} ± {h:.3f}"
-                for f, h in (t.kick_fraction[c] for c in KICK_COLUMNS)
+        for kind in KINDS:
+            lines += [
+                "",
+                f"| type | {_PLURAL[kind]} | " + " | ".join(OUTCOMES) + " |",
+                "|---" * (len(OUTCOMES) + 2) + "|",
             ]
-            counts = f"{t.kicks['pass']} | {t.kicks['shot']}"
-            lines.append(f"| {t.name} | {counts} | " + " | ".join(cells) + " |")
+            for t in self.types:
+                cells = [
+                    "n/a" if math.isnan(f) else f"{f:.3f} ± {h:.3f}"
+                    for f, h in (t.kick_fraction[(kind, o)] for o in OUTCOMES)
+                ]
+                lines.append(f"| {t.name} | {t.kicks[kind]} | " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
 
@@ -164,10 +158,16 @@ def behavior_report(
         )
         tracker = KickOutcomes(len(types), config.num_offense, config.server, match.state.device)
         while not bool(match.state.done.all()):
-            before, passes, shots = match.state, match.memory.passes, match.memory.shots
+            before, counters = match.state, match.memory
             match.step()
             memory = match.memory
-            tracker.observe(before, match.state, memory.passes > passes, memory.shots > shots)
+            tracker.observe(
+                before,
+                match.state,
+                memory.passes > counters.passes,
+                memory.shots > counters.shots,
+                memory.dribbles > counters.dribbles,
+            )
         values = _episode_stats(match)
         for i in range(n_types):
             sel = (types == i).to(match.state.device)

@@ -150,7 +150,7 @@ def test_behavior_report_follows_every_kick_to_its_end(limited_report):
                 assert total == pytest.approx(1.0)
         # most passes reach a teammate (limited 2v2: 0.8-1.0 by type)
         assert t.kick_fraction[("pass", "teammate")][0] > 0.5 or t.kicks["pass"] < 30
-    assert "pass teammate" in limited_report.to_markdown()
+    assert "| type | passes | teammate | opponent |" in limited_report.to_markdown()
 
 
 @pytest.mark.slow

@@ -203,6 +203,19 @@ def test_shot_from_10m_at_an_empty_goal_scores():
     assert (out["reward"][out["status"] == Status.GOAL] > 900).all()
 
 
+def test_an_oblique_shot_past_the_goalie_goes_in():
+    # from 12 m out on the right, the goalie on the far side: the shot takes the near side.
+    # Targets 1 m behind the goal line (before env v3) crossed the line wide of the near post:
+    # 46 % of these shots scored then.
+    config = HFOConfig(num_offense=2, num_defense=1)
+    env = HFOEnv(config, num_envs=200, seed=1)
+    place(env, [44.6, 10.0], [[44.0, 10.0], [20.0, 10.0], [52.0, -4.0]])
+    out = act(env, 0)  # SHOOT
+    target = env._opt.target  # [B, 2]
+    assert (target[:, 0] == config.server.goal_line_x).all() and (target[:, 1] > 0).all()
+    assert (out["status"] == Status.GOAL).float().mean().item() >= 0.9
+
+
 def test_pass_to_an_unmarked_teammate_15m_away_is_received():
     env = make_env("limited", num_envs=100, seed=2, teammates="possession")
     # agent with the ball at (20, 0), teammate at (35, 0), defenders far away

@@ -13,7 +13,7 @@ def world(ball, moved=None, status=Status.IN_GAME) -> WorldState:
     """One episode: the ball at ``ball``, the kicker on it, the others far away unless ``moved``
     (``{player: [x, y]}``)."""
     players = [list(p) for p in FAR]
-    players[0] = [ball[0] - 0.5, ball[1]] if moved is None or 0 not in moved else moved[0]
+    players[0] = [ball[0] - 0.5, ball[1]]
     for p, xy in (moved or {}).items():
         players[p] = xy
     state = WorldState.from_positions(torch.tensor([ball]), torch.tensor([players]), 2)
@@ -21,8 +21,8 @@ def world(ball, moved=None, status=Status.IN_GAME) -> WorldState:
 
 
 def kick(tracker, before, after, kind="pass"):
-    yes, no = torch.tensor([True]), torch.tensor([False])
-    tracker.observe(before, after, yes if kind == "pass" else no, yes if kind == "shot" else no)
+    flags = {k: torch.tensor([k == kind]) for k in ("pass", "shot", "dribble")}
+    tracker.observe(before, after, flags["pass"], flags["shot"], flags["dribble"])
 
 
 def coast(tracker, before, after):
@@ -77,3 +77,27 @@ def test_shots_and_passes_that_end_the_episode():
     t.observe(both_after, both_after, torch.tensor([True, True]), torch.tensor([True, True]))
     assert [int(x) for x in t.total("shot")] == [1, 0]
     assert [int(x) for x in t.total("pass")] == [0, 1]
+
+
+def test_a_goal_counts_as_a_goal_with_the_goalie_next_to_the_ball():
+    t = KickOutcomes(1, num_offense=2)
+    scored = world([53.0, 0.0], moved={0: [50.0, 0.0], 2: [52.4, 0.5]}, status=Status.GOAL)
+    kick(t, world([51.0, 0.0]), scored, kind="shot")
+    assert counts(t, "shot") == {"goal": 1}
+
+
+def test_a_dribble_by_the_kicker_ends_its_pass_and_is_not_followed():
+    t = KickOutcomes(1, num_offense=2)
+    near_kicker = world([10.0, 0.0])
+    kick(t, world([10.0, 0.0]), near_kicker)
+    kick(t, near_kicker, world([13.0, 0.0], moved={0: [9.5, 0.0]}), kind="dribble")
+    coast(t, near_kicker, world([14.0, 0.0], moved={0: [9.5, 0.0], 1: [14.5, 0.0]}))
+    assert counts(t, "pass") == {"kicker": 1}
+    assert int(t.total("pass")[0]) == 1 and int(t.total("shot")[0]) == 0
+
+
+def test_a_pass_still_rolling_when_time_runs_out_is_another_end():
+    t = KickOutcomes(1, num_offense=2)
+    late = world([12.0, 0.0], moved={0: [9.5, 0.0]}, status=Status.OUT_OF_TIME)
+    kick(t, world([10.0, 0.0]), late)
+    assert counts(t, "pass") == {"other_end": 1}

@@ -17,6 +17,7 @@ from envs.hfo.skills import (
     kick_margins,
     kick_speed_for_arrival,
     kick_to,
+    safest_shot,
     turn_to,
 )
 from envs.hfo.state import WorldState
@@ -191,3 +192,16 @@ def test_kick_margins_see_an_opponent_on_the_path():
     assert margins[0, 0].item() > 0  # it gets to the first path before the ball
     assert margins[0, 1].item() < -3  # the second is safe by several cycles
     assert kick_margins(ball, targets, speed, torch.zeros(1, 0, 2), SERVER).isinf().all()
+
+
+def test_safest_shot_takes_the_safest_then_the_most_central():
+    ys = torch.tensor([-6.0, -3.0, 0.0, 3.0, 6.0])
+    margins = torch.tensor(
+        [
+            [-4.0, -2.0, -1.0, -3.0, -4.5],  # all short of SAFE_ENOUGH (5): the safest, at 6
+            [-9.0, -7.0, -6.0, -8.0, -2.0],  # four safe enough: the most central of them
+            [-9.0, -5.0, 1.0, -8.0, -2.0],  # the centre is blocked: -3 and 3 tie, the first
+            [-math.inf] * 5,  # nobody can reach any: the centre
+        ]
+    )
+    assert safest_shot(margins, ys).tolist() == [4, 2, 1, 2]
