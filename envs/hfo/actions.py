@@ -43,6 +43,7 @@ from envs.hfo.skills import (
     SAFE_ENOUGH,
     AgentPlan,
     Intercept,
+    goal_mouth_targets,
     kick_margins,
     kick_speed_for_arrival,
     safest_shot,
@@ -60,6 +61,7 @@ __all__ = [
 ]
 
 SHOT_TARGETS = 25
+SHOT_INSET = 0.5  # m, shot targets (on the goal line) stay this far inside the posts
 SHOT_SPEED = 2.7  # m/cycle
 DRIBBLE_DIRECTIONS = 16
 SHORT_DRIBBLE = 3.0  # m
@@ -265,11 +267,7 @@ def _kick_candidates(server: ServerParams, device: torch.device):
     ``[C, 2]``; the dribbles' turns off the goal direction ``[C]`` (deg), the score of each turn
     ``[C]`` and which of the C are real directions (``[C]`` bool; the rest pad to C)."""
     C, D = SHOT_TARGETS, DRIBBLE_DIRECTIONS
-    half = server.goal_half_width - 0.5
-    ys = torch.linspace(-half, half, C, device=device)
-    # on the goal line itself: a point behind it would put an oblique shot's crossing outside
-    # the near post
-    shot_targets = torch.stack((torch.full_like(ys, server.goal_line_x), ys), -1)
+    shot_targets = goal_mouth_targets(C, SHOT_INSET, server, device)
     turns = torch.linspace(-180.0, 180.0, D + 1, device=device)[:-1]  # [D] deg
     turns = torch.cat((turns, turns[:1].expand(C - D)))  # [C], padded
     return shot_targets, turns, torch.cos(torch.deg2rad(turns)), torch.arange(C, device=device) < D

@@ -9,7 +9,8 @@
 * :func:`reach_cycles` -- a player's time to get within kicking reach of a point;
 * :func:`kick_margins` -- for candidate kicks (shots, passes, dribbles), how many cycles before
   the ball the quickest opponent could reach its path (negative: the kick is safe by that much);
-* :func:`safest_shot` -- which of the shot targets across the goal mouth to take.
+* :func:`goal_mouth_targets` / :func:`safest_shot` -- shot targets across the goal mouth, and
+  which of them to take.
 
 Skills return :class:`Action` triples ``(kind, power, angle)`` of ``[B, P]`` tensors that can be
 mixed per player with :meth:`Action.select` and turned into :class:`~envs.hfo.state.Commands`.
@@ -33,6 +34,7 @@ __all__ = [
     "Intercept",
     "Plan",
     "go_to",
+    "goal_mouth_targets",
     "intercept",
     "kick_margins",
     "kick_speed_for_arrival",
@@ -361,6 +363,17 @@ def kick_margins(
         opponent_radius = opponent_radius[:, None, None]
     reach = reach_cycles(gap - opponent_radius, server)  # [H, C, S, O]
     return (arrive[..., None] - reach).amax(dim=(2, 3))
+
+
+def goal_mouth_targets(
+    count: int, inset: float, server: ServerParams, device: torch.device | str = "cpu"
+) -> torch.Tensor:
+    """``[count, 2]`` shot targets spread across the goal mouth, ``inset`` m inside the posts,
+    on the goal line itself (a point behind it would put an oblique shot's crossing outside the
+    near post)."""
+    half = server.goal_half_width - inset
+    ys = torch.linspace(-half, half, count, device=device)
+    return torch.stack((torch.full_like(ys, server.goal_line_x), ys), -1)
 
 
 def safest_shot(margin: torch.Tensor, target_y: torch.Tensor) -> torch.Tensor:

@@ -37,6 +37,7 @@ from envs.hfo.skills import (
     AgentPlan,
     Intercept,
     Plan,
+    goal_mouth_targets,
     kick_margins,
     kick_speed_for_arrival,
     kick_to,
@@ -245,11 +246,9 @@ def _decide(
     opponents = state.player_pos[b, n_off:]  # [H, O, 2]
     H, dev = b.shape[0], b.device
 
-    # shots: the safest of the targets across the goal mouth, on the goal line (a point behind
-    # it would put an oblique shot's crossing outside the near post)
-    half = server.goal_half_width - GOAL_SIDE_INSET
-    ys = torch.linspace(-half, half, SHOT_TARGETS, device=dev)
-    shots = torch.stack((torch.full_like(ys, server.goal_line_x), ys), -1).expand(H, -1, -1)
+    # shots: the safest of the targets across the goal mouth
+    goal_mouth = goal_mouth_targets(SHOT_TARGETS, GOAL_SIDE_INSET, server, dev)  # [C, 2]
+    shots = goal_mouth.expand(H, -1, -1)
     shot_speed = torch.full((H, SHOT_TARGETS), SHOT_SPEED, device=dev)
     goal_dist = vec_norm(torch.tensor([server.goal_line_x, 0.0], device=dev) - ball)
 
@@ -278,7 +277,7 @@ def _decide(
     shot_margin, pass_margin, drib_margin = margins.split(
         [SHOT_TARGETS, n_off, len(DRIBBLE_TURNS)], dim=1
     )
-    best_shot = safest_shot(shot_margin, ys)  # [H]
+    best_shot = safest_shot(shot_margin, goal_mouth[:, 1])  # [H]
     can_shoot = (goal_dist <= _param(style, "shoot_range")) & (
         shot_margin.amin(dim=1) <= -_param(style, "shoot_safety")
     )
