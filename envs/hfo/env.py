@@ -574,7 +574,7 @@ def _moving_entries(state: WorldState) -> dict[str, torch.Tensor]:
     n_off = state.num_offense
     mates = torch.cat((state.player_pos[:, 1:n_off], state.body[:, 1:n_off, None]), dim=-1)
     return {
-        "teammates": mates.reshape(state.batch_size, -1),
+        "teammates": mates.reshape(state.batch_size, 3 * (n_off - 1)),  # K may be 0
         "ball": torch.cat((state.ball_pos, state.ball_vel), dim=-1),
     }
 

@@ -138,6 +138,21 @@ def test_reset_observes_the_new_starts(reset_rows):
     assert resets >= 5
 
 
+@pytest.mark.parametrize("preset", ["limited", "full"])
+def test_a_reset_of_no_rows_changes_nothing(preset):
+    """A ``_reset`` mask with no row set (a caller resetting "the done ones" when none is done)
+    returns the step's observation unchanged and leaves every episode where it was."""
+    env = make_env(preset, num_envs=16, seed=0, mode="async")
+    td, policy = env.reset(), RandomLegalPolicy(1)
+    out = env.step(policy(td))["next"]
+    kept, before = out.clone(), env.state
+    none = torch.zeros(16, 1, dtype=torch.bool)
+    td = env.reset(out.set("_reset", none))
+    assert env.state.cycle.equal(before.cycle) and env.state.pos.equal(before.pos)
+    for key in kept.keys(True, True):
+        assert torch.equal(td.get(key), kept.get(key)), key
+
+
 def test_reseeding_after_a_step_gives_the_seeds_starts():
     """Starts drawn by a step for its ended episodes are dropped by ``set_seed``."""
     env = make_env("limited", num_envs=16, seed=0, mode="async")
