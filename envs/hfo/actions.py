@@ -13,7 +13,8 @@ index                 action
 3 .. 2 + T            PASS_i -- pass to teammate i (teammates ordered by distance from the
                       agent, as in HFO); the receiver is told and goes for the ball
 3 + T                 STAY -- stand still
-4 + T                 TO_BALL -- move towards the ball
+4 + T                 TO_BALL -- move towards the ball: to where the agent can first reach it
+                      (its intercept point; the ball itself when the ball is still)
 5 + T                 TO_GOAL -- move towards the opposing goal
 6 + T                 TO_TEAMMATE / 7 + T FROM_TEAMMATE -- towards / away from the nearest
                       teammate
@@ -314,14 +315,13 @@ def agent_plan(
         ref_x = away_x = me_x
         ref_y = away_y = me_y
 
-    # one target per episode: on-ball actions stay put; STAY drifts to a stop; after a
-    # dribble's kick the agent chases the ball
-    chase = ((a == 1) | (a == 2)) & opt.released
+    # one target per episode: on-ball actions stay put; STAY drifts to a stop; TO_BALL and,
+    # after a dribble's kick, the dribble go where the agent first reaches the ball
+    chase = (((a == 1) | (a == 2)) & opt.released) | (k == 1)
     away = (k == 4) | (k == 6)
     picks = (
         (k < 0, me_x, me_y),
         (k == 0, me_x + state.vel[:, 1, 0], me_y + state.vel[:, 1, 1]),
-        (k == 1, x[0], y[0]),
         (k == 2, torch.full_like(me_x, server.goal_line_x), torch.zeros_like(me_y)),
         (chase, icpt.point[:, 0, 0], icpt.point[:, 0, 1]),
     )
@@ -335,6 +335,7 @@ def agent_plan(
         kicks=(a < actions.num_on_ball) & ~opt.released & has_ball,
         kick_target=opt.target,
         kick_speed=opt.speed,
+        pass_to=opt.receiver,
     )
 
 

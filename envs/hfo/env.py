@@ -90,6 +90,14 @@ Version History:
       behaviour report's kick table, 300 episodes per type), and the agent's SHOOT had the same
       fault. Of equally safe targets the most central is taken (``skills.safest_shot``). The
       all-scripted 2v2 team went from 0.305 to 0.362 (``plastic sanity``, 2,000 episodes).
+    * v4: receiving. A scripted holder that decides to pass tells its receiver at once (as
+      agent2d's pass message does), and the receiver goes to where the pass is aimed while the
+      holder collects and kicks; it used to keep running to its own position, so a pass without
+      lead, aimed where it stood, missed it (in full HFO 23 % of possession's passes rolled out
+      of bounds untouched, now 0.3 %). The agent's PASS_i tells its receiver the same way.
+      TO_BALL goes to where the agent first reaches the ball (its intercept point), no longer
+      to where the ball is, so the agent can meet a pass. Same observations, actions and
+      rewards.
 """
 
 from __future__ import annotations
@@ -121,7 +129,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v3"
+ENV_VERSION = "v4"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

@@ -122,7 +122,8 @@ class AgentPlan:
     the team's one :func:`go_to` and one :func:`kick_to` call.
 
     ``kicks`` rows kick the ball (in reach) towards ``kick_target`` at ``kick_speed``; the others
-    go to ``move_to`` (``pos + vel`` stands still).
+    go to ``move_to`` (``pos + vel`` stands still). A kick that is a pass names its receiver in
+    ``pass_to``, which the team tells at once (it goes to ``kick_target`` while the kick is made).
     """
 
     move_to: torch.Tensor  # [B, 2] m
@@ -131,6 +132,7 @@ class AgentPlan:
     kicks: torch.Tensor  # [B] bool
     kick_target: torch.Tensor  # [B, 2] m
     kick_speed: torch.Tensor  # [B] m/cycle
+    pass_to: torch.Tensor  # [B] long, the offense index a kick passes to (-1: not a pass)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -10,8 +10,10 @@ parameters per episode, so teams of different types share one batch at no extra 
   **dribble** ``dribble_length`` m in the safest goalward direction (0: never); else it holds the
   ball in front of it and decides again next cycle. It then kicks with :func:`skills.kick_to`
   (collecting first when needed) and the team remembers who the pass is for;
-* the receiver of a pass or dribble goes for the ball (to the earliest interception point, or
-  waits where the pass goes); without one, the attacker quickest to the ball goes for it;
+* the receiver of a pass goes to where the pass is aimed as soon as the pass is decided (the
+  passer may take a few cycles to collect and kick); once the ball is on its way, the receiver of
+  a pass or dribble goes for it (to the earliest interception point, or waits where the pass
+  goes); without one, the attacker quickest to the ball goes for it;
 * the others take up positions relative to the ball: ``forward`` m ahead of it, ``support`` m to
   the side, pulled towards the wings by ``width``, behind the last defender with ``run_behind``,
   or towards fixed formation slots with ``formation``.
@@ -466,6 +468,11 @@ def style_offense(
     goal_to = torch.where(chasing[..., None], meet, goal_to)
     tolerance = torch.where(chasing, 0.3, 1.5)
     power = torch.where(chasing, 100.0, _param(params, "off_ball_power")[:, None])
+    # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed
+    awaits, aim = _awaited_passes(scripted & (intent == Intent.PASS), pass_to, target, agent)
+    awaits &= ~chasing
+    goal_to = torch.where(awaits[..., None], aim, goal_to)
+    tolerance = torch.where(awaits, 0.3, tolerance)
     if agent is not None:  # player 0 goes where its agent says (column 0 replaced)
         goal_to = torch.cat((agent.move_to[:, None], goal_to[:, 1:]), dim=1)
         tolerance = torch.cat((agent.tolerance[:, None], tolerance[:, 1:]), dim=1)
@@ -545,6 +552,38 @@ def style_offense(
         spread_cycles=memory.spread_cycles + ((n_free > 0) & live).int(),
     )
     return plan, memory, agent_released
+
+
+def _awaited_passes(
+    passing: torch.Tensor,
+    pass_to: torch.Tensor,
+    target: torch.Tensor,
+    agent: AgentPlan | None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Who is about to receive a pass, and where the pass is aimed.
+
+    A holder with the intent to pass (``passing`` ``[B, n_off]`` bool, to ``pass_to`` ``[B,
+    n_off]``, aimed at ``target`` ``[B, n_off, 2]``) tells its receiver at once, as agent2d's
+    pass message does, not when the ball is on its way: a pass without lead is aimed where the
+    receiver stood when it was decided, and a receiver that keeps running to its own position
+    while the passer collects and kicks is no longer there. The agent's pending pass (``agent``)
+    counts the same way.
+
+    Returns ``[B, n_off]`` bool, the awaiting receivers, and ``[B, n_off, 2]`` their aims (the
+    mean aim if two holders pass to one player; elsewhere zero).
+    """
+    n_off = passing.shape[1]
+    if agent is not None:
+        agent_passes = agent.kicks & (agent.pass_to >= 0)
+        passing = torch.cat((agent_passes[:, None], passing[:, 1:]), dim=1)
+        pass_to = torch.cat((agent.pass_to.clamp_min(0)[:, None], pass_to[:, 1:]), dim=1)
+        target = torch.cat((agent.kick_target[:, None], target[:, 1:]), dim=1)
+    lanes = torch.arange(n_off, device=passing.device)
+    # [B, passer, receiver]: this holder passes to that player
+    to = passing[..., None] & (pass_to[..., None] == lanes)
+    count = to.sum(dim=1)  # [B, n_off]
+    aim = (to[..., None] * target[:, :, None]).sum(dim=1) / count.clamp_min(1)[..., None]
+    return count > 0, aim
 
 
 def _merge(full: torch.Tensor, offense: torch.Tensor) -> torch.Tensor:

@@ -101,6 +101,85 @@ def test_teammates_pass_to_the_player_in_the_ad_hoc_slot():
     assert passes_to_slot0 > 20
 
 
+def _holder_passing_to_2(num_players: int = 4):
+    """A 3v1 state: offense player 1 holds the ball and has decided to pass to player 2, who is
+    running away from where the pass is aimed."""
+    from envs.hfo.behaviors.memory import Intent, TeamMemory
+    from envs.hfo.state import WorldState
+
+    state = WorldState.from_positions(
+        torch.tensor([[20.0, 0.0]]),
+        torch.tensor([[[10.0, -10.0], [19.5, 0.0], [30.0, 10.0], [52.0, 0.0]]]),
+        num_offense=3,
+        ball_vel=torch.zeros(1, 2),
+    )
+    state = dataclasses.replace(state, vel=state.vel.index_fill(1, torch.tensor([3]), 0.0))
+    memory = TeamMemory.empty(1, num_players)
+    memory = memory.replace(
+        intent=memory.intent.index_fill(1, torch.tensor([1]), int(Intent.PASS)),
+        target=memory.target.index_put(
+            (torch.tensor([0]), torch.tensor([1])), torch.tensor([32.0, 14.0])
+        ),
+        pass_to=memory.pass_to.index_fill(1, torch.tensor([1]), 2),
+    )
+    return state, memory
+
+
+def test_a_decided_pass_sends_its_receiver_to_the_aim():
+    """While the holder collects and kicks, the receiver of its decided pass goes to where the
+    pass is aimed (env v4), not to its own position: a pass without lead is aimed where the
+    receiver stood when it was decided."""
+    from envs.hfo.behaviors.offense import style_offense
+    from envs.hfo.skills import intercept
+
+    config = HFOConfig(num_offense=3, num_defense=1)
+    state, memory = _holder_passing_to_2()
+    params = STYLES["possession"].as_tensor()[None]
+    plan, _, _ = style_offense(
+        state, memory, params, intercept(state, config.server), config.server
+    )
+    assert plan.target[0, 2].tolist() == [32.0, 14.0]
+    assert plan.tolerance[0, 2].item() == pytest.approx(0.3)
+    assert plan.target[0, 0].tolist() != [32.0, 14.0]  # the other attacker keeps its position
+
+
+def test_the_agents_decided_pass_sends_its_receiver_to_the_aim():
+    from envs.hfo.behaviors.offense import style_offense
+    from envs.hfo.skills import AgentPlan, intercept
+
+    config = HFOConfig(num_offense=3, num_defense=1)
+    state, memory = _holder_passing_to_2()
+    # the agent (offense player 0) is passing to player 1 instead; player 1 is not a holder here
+    memory = memory.replace(intent=torch.zeros_like(memory.intent))
+    agent = AgentPlan(
+        move_to=state.player_pos[:, 0],
+        tolerance=torch.tensor([0.5]),
+        power=torch.tensor([100.0]),
+        kicks=torch.tensor([True]),
+        kick_target=torch.tensor([[25.0, 5.0]]),
+        kick_speed=torch.tensor([1.5]),
+        pass_to=torch.tensor([1]),
+    )
+    params = STYLES["possession"].as_tensor()[None]
+    icpt = intercept(state, config.server)
+    plan, _, _ = style_offense(state, memory, params, icpt, config.server, agent)
+    assert plan.target[0, 1].tolist() == [25.0, 5.0]
+    # not a pass (a shot or dribble): nobody is told
+    agent = dataclasses.replace(agent, pass_to=torch.tensor([-1]))
+    plan, _, _ = style_offense(state, memory, params, icpt, config.server, agent)
+    assert plan.target[0, 1].tolist() != [25.0, 5.0]
+
+
+def test_full_hfo_passes_reach_their_receivers():
+    # Before env v4 the receiver kept running to its own position while the passer collected
+    # and kicked: 75 % of possession's passes in full HFO reached a teammate and 23 % rolled out
+    # of bounds untouched (now about 97 % and 0.3 %)
+    report = behavior_report("full", episodes=300, teammates=("possession",), seed=1)
+    (t,) = report.types
+    assert t.kick_fraction[("pass", "teammate")][0] > 0.9
+    assert t.kick_fraction[("pass", "out_of_bounds")][0] < 0.03
+
+
 @pytest.mark.parametrize(("preset", "num_offense"), [("limited", 1), ("full", 3)])
 def test_down_one_teams_run_and_sometimes_score(preset, num_offense):
     config = HFOConfig.preset(preset, num_offense=num_offense)
@@ -139,11 +218,12 @@ def test_behavior_report_scoring_is_plausible(limited_report):
 
 def test_behavior_report_follows_every_kick_to_its_end(limited_report):
     # the released passes and shots (the team's own counters) are in the kick table, once;
-    # two attackers kicking in one cycle send one ball, followed once (a few in 1,000)
+    # two attackers kicking in one cycle send one ball, followed once (up to 2 % of a type's
+    # passes: soloist's 377 passes gave 371 followed under env v4)
     for t in limited_report.types:
         for kind, stat in (("pass", "passes"), ("shot", "shots")):
             released = round(t.mean[stat] * t.episodes)
-            assert 0.99 * released <= t.kicks[kind] <= released
+            assert 0.98 * released <= t.kicks[kind] <= released
         for kind in ("pass", "shot"):
             if t.kicks[kind]:
                 total = sum(t.kick_fraction[(kind, o)][0] for o in OUTCOMES)

@@ -247,6 +247,18 @@ def test_pass_to_an_unmarked_teammate_15m_away_is_received():
     assert received.float().mean().item() >= 0.9
 
 
+def test_to_ball_meets_a_rolling_ball_where_it_will_be():
+    # a ball rolling across 5 m in front of the agent: TO_BALL goes to where the agent first
+    # reaches it (env v4), in a median of 9 cycles here. Heading for where the ball was, as
+    # before v4, the agent ran behind it and needed 19.
+    config = HFOConfig(num_offense=2, num_defense=0)
+    env = HFOEnv(config, num_envs=200, seed=8, off_ball_cycles=30, max_option_cycles=30)
+    place(env, [20.0, 10.0], [[25.0, 0.0], [5.0, -30.0]], ball_vel=[0.0, -1.0], body=[180.0, 0.0])
+    out = act(env, env.action_names.index("TO_BALL"))  # lasts until the agent has the ball
+    assert out["has_ball"].float().mean().item() >= 0.95
+    assert out["option", "cycles"].float().median().item() <= 12
+
+
 def test_short_dribble_keeps_the_ball():
     env = make_env("limited", num_envs=100, seed=3)
     place(
