@@ -101,73 +101,84 @@ def test_teammates_pass_to_the_player_in_the_ad_hoc_slot():
     assert passes_to_slot0 > 20
 
 
-def _holder_passing_to_2(num_players: int = 4):
-    """A 3v1 state: offense player 1 holds the ball and has decided to pass to player 2, who is
-    running away from where the pass is aimed."""
-    from envs.hfo.behaviors.memory import Intent, TeamMemory
+def _three_v_one(ball, players, player_vel=None):
+    """One 3v1 episode (the goalie last) from hand-set positions, with an empty team memory."""
+    from envs.hfo.behaviors.memory import TeamMemory
     from envs.hfo.state import WorldState
 
     state = WorldState.from_positions(
-        torch.tensor([[20.0, 0.0]]),
-        torch.tensor([[[10.0, -10.0], [19.5, 0.0], [30.0, 10.0], [52.0, 0.0]]]),
+        torch.tensor([ball]),
+        torch.tensor([players]),
         num_offense=3,
         ball_vel=torch.zeros(1, 2),
+        player_vel=None if player_vel is None else torch.tensor([player_vel]),
     )
-    state = dataclasses.replace(state, vel=state.vel.index_fill(1, torch.tensor([3]), 0.0))
-    memory = TeamMemory.empty(1, num_players)
+    return state, TeamMemory.empty(1, 4)
+
+
+def test_a_decided_pass_sends_its_receiver_to_the_aim():
+    """While the holder collects and kicks, the receiver of its decided pass goes to where the
+    pass is aimed (env v4). It used to keep going to its own position, so a pass without lead,
+    aimed where the receiver stood when it was decided, missed it."""
+    from envs.hfo.behaviors.memory import Intent
+    from envs.hfo.behaviors.offense import style_offense
+    from envs.hfo.skills import intercept
+
+    config = HFOConfig(num_offense=3, num_defense=1)
+    # player 1 holds the ball; player 2 runs away from the aim (32, 14) of player 1's pass
+    state, memory = _three_v_one(
+        [20.0, 0.0],
+        [[10.0, -10.0], [19.5, 0.0], [30.0, 10.0], [52.0, 0.0]],
+        player_vel=[[0.0, 0.0], [0.0, 0.0], [-0.4, -0.2], [0.0, 0.0]],
+    )
     memory = memory.replace(
         intent=memory.intent.index_fill(1, torch.tensor([1]), int(Intent.PASS)),
         target=memory.target.index_put(
             (torch.tensor([0]), torch.tensor([1])), torch.tensor([32.0, 14.0])
         ),
+        speed=memory.speed.index_fill(1, torch.tensor([1]), 1.5),
         pass_to=memory.pass_to.index_fill(1, torch.tensor([1]), 2),
     )
-    return state, memory
-
-
-def test_a_decided_pass_sends_its_receiver_to_the_aim():
-    """While the holder collects and kicks, the receiver of its decided pass goes to where the
-    pass is aimed (env v4), not to its own position: a pass without lead is aimed where the
-    receiver stood when it was decided."""
-    from envs.hfo.behaviors.offense import style_offense
-    from envs.hfo.skills import intercept
-
-    config = HFOConfig(num_offense=3, num_defense=1)
-    state, memory = _holder_passing_to_2()
     params = STYLES["possession"].as_tensor()[None]
-    plan, _, _ = style_offense(
-        state, memory, params, intercept(state, config.server), config.server
-    )
+    icpt = intercept(state, config.server)
+    plan, _, _ = style_offense(state, memory, params, icpt, config.server)
     assert plan.target[0, 2].tolist() == [32.0, 14.0]
     assert plan.tolerance[0, 2].item() == pytest.approx(0.3)
     assert plan.target[0, 0].tolist() != [32.0, 14.0]  # the other attacker keeps its position
+    # once the holder has no pass in mind, the receiver goes back to its own position
+    memory = memory.replace(intent=torch.zeros_like(memory.intent))
+    plan, _, _ = style_offense(state, memory, params, icpt, config.server)
+    assert plan.target[0, 2].tolist() != [32.0, 14.0]
 
 
 def test_the_agents_decided_pass_sends_its_receiver_to_the_aim():
+    """The ad hoc agent's pending pass (``AgentPlan.pass_to``) sends its receiver the same way."""
     from envs.hfo.behaviors.offense import style_offense
     from envs.hfo.skills import AgentPlan, intercept
 
     config = HFOConfig(num_offense=3, num_defense=1)
-    state, memory = _holder_passing_to_2()
-    # the agent (offense player 0) is passing to player 1 instead; player 1 is not a holder here
-    memory = memory.replace(intent=torch.zeros_like(memory.intent))
+    # the agent (offense player 0) has the ball at its feet; players 1 and 2 are off the ball
+    state, memory = _three_v_one(
+        [10.5, -10.0], [[10.0, -10.0], [25.0, 5.0], [30.0, 10.0], [52.0, 0.0]]
+    )
     agent = AgentPlan(
         move_to=state.player_pos[:, 0],
         tolerance=torch.tensor([0.5]),
         power=torch.tensor([100.0]),
         kicks=torch.tensor([True]),
-        kick_target=torch.tensor([[25.0, 5.0]]),
+        kick_target=torch.tensor([[27.0, 3.0]]),
         kick_speed=torch.tensor([1.5]),
         pass_to=torch.tensor([1]),
     )
     params = STYLES["possession"].as_tensor()[None]
     icpt = intercept(state, config.server)
     plan, _, _ = style_offense(state, memory, params, icpt, config.server, agent)
-    assert plan.target[0, 1].tolist() == [25.0, 5.0]
+    assert plan.target[0, 1].tolist() == [27.0, 3.0]
+    assert plan.target[0, 2].tolist() != [27.0, 3.0]
     # not a pass (a shot or dribble): nobody is told
     agent = dataclasses.replace(agent, pass_to=torch.tensor([-1]))
     plan, _, _ = style_offense(state, memory, params, icpt, config.server, agent)
-    assert plan.target[0, 1].tolist() != [25.0, 5.0]
+    assert plan.target[0, 1].tolist() != [27.0, 3.0]
 
 
 def test_full_hfo_passes_reach_their_receivers():
@@ -218,8 +229,9 @@ def test_behavior_report_scoring_is_plausible(limited_report):
 
 def test_behavior_report_follows_every_kick_to_its_end(limited_report):
     # the released passes and shots (the team's own counters) are in the kick table, once;
-    # two attackers kicking in one cycle send one ball, followed once (up to 2 % of a type's
-    # passes: soloist's 377 passes gave 371 followed under env v4)
+    # two attackers kicking in one cycle send one ball, followed once: up to 2 % of a type's
+    # passes (soloist: 377 passes, 371 followed under env v4; counted directly, 600 soloist
+    # episodes have 5 cycles with two releases under v3 and v4 alike)
     for t in limited_report.types:
         for kind, stat in (("pass", "passes"), ("shot", "shots")):
             released = round(t.mean[stat] * t.episodes)

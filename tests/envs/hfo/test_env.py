@@ -259,6 +259,32 @@ def test_to_ball_meets_a_rolling_ball_where_it_will_be():
     assert out["option", "cycles"].float().median().item() <= 12
 
 
+def test_the_agents_pending_pass_names_its_receiver():
+    """``agent_plan`` tells the team who the agent's pass is for while the kick is pending (the
+    receiver then goes to the pass's aim); shots and dribbles name nobody."""
+    from envs.hfo.actions import agent_has_ball, agent_plan, begin_options
+    from envs.hfo.skills import intercept
+
+    env = make_env("full", num_envs=1, seed=0)
+    place(
+        env,
+        [20.5, 0.0],
+        [[20.0, 0.0], [30, 5], [30, -8], [25, 9], [52.5, 0], [40, 0], [40, 5], [40, -5], [40, 10]],
+    )
+    state, server = env.state, env.server
+    has_ball = agent_has_ball(state, server)
+    icpt = intercept(state, server)
+    for action in range(env.actions.num_on_ball):
+        opt = begin_options(state, torch.tensor([action]), env.actions, server)
+        plan = agent_plan(state, opt, env.actions, icpt, server, has_ball)
+        assert plan.kicks.item()
+        if action >= 3:  # PASS_i: teammate i by distance, offense index 1, 2 or 3
+            assert plan.pass_to.item() == opt.receiver.item() == [3, 1, 2][action - 3]
+            assert torch.equal(plan.kick_target, state.player_pos[:, plan.pass_to.item()])
+        else:
+            assert plan.pass_to.item() == -1
+
+
 def test_short_dribble_keeps_the_ball():
     env = make_env("limited", num_envs=100, seed=3)
     place(
