@@ -11,7 +11,9 @@ index                 action
                       (favouring the goal) and follow it until it is in reach again
 2                     LONG_DRIBBLE -- kick it 10 m ahead the same way and chase it
 3 .. 2 + T            PASS_i -- pass to teammate i (teammates ordered by distance from the
-                      agent, as in HFO); the receiver is told and goes for the ball
+                      agent, as in HFO); the receiver is told at once (a custom
+                      teammate class: at the kick), goes to where the pass is aimed, then
+                      for the ball
 3 + T                 STAY -- stand still
 4 + T                 TO_BALL -- move towards the ball: to where the agent can first reach it
                       (its intercept point; the ball itself when the ball is still)

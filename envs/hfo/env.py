@@ -94,9 +94,11 @@ Version History:
       agent2d's pass message does), and the receiver goes to where the pass is aimed while the
       holder collects and kicks; it used to keep running to its own position, so a pass without
       lead, aimed where it stood, missed it (in full HFO 23 % of possession's passes rolled out
-      of bounds untouched, now 0.3 %). The agent's PASS_i tells its receiver the same way.
-      TO_BALL goes to where the agent first reaches the ball (its intercept point), no longer
-      to where the ball is, so the agent can meet a pass. Same observations, actions and
+      of bounds untouched, now 0.3 %). The agent's PASS_i tells its receiver the same way (a
+      custom ``OffenseBehavior`` learns of a pass only at the kick, as before).
+      TO_BALL goes to where the agent first reaches the ball (its intercept point, within
+      0.2 m as the dribbles' chase; it went to within 0.5 m of where the ball was), so the
+      agent can meet a pass. Same observations, actions and
       rewards.
 """
 

@@ -123,7 +123,10 @@ class AgentPlan:
 
     ``kicks`` rows kick the ball (in reach) towards ``kick_target`` at ``kick_speed``; the others
     go to ``move_to`` (``pos + vel`` stands still). A kick that is a pass names its receiver in
-    ``pass_to``, which the team tells at once (it goes to ``kick_target`` while the kick is made).
+    ``pass_to``: a style teammate (:class:`~envs.hfo.behaviors.OffenseStyle`) is told at once and
+    goes to ``kick_target`` while the kick is made; a custom
+    :class:`~envs.hfo.behaviors.OffenseBehavior` learns of the pass only once it is released
+    (``TeamMemory.receiver``).
     """
 
     move_to: torch.Tensor  # [B, 2] m

@@ -468,15 +468,15 @@ def style_offense(
     goal_to = torch.where(chasing[..., None], meet, goal_to)
     tolerance = torch.where(chasing, 0.3, 1.5)
     power = torch.where(chasing, 100.0, _param(params, "off_ball_power")[:, None])
-    # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed
+    # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed, at its
+    # style's off-ball power (a holder stops the chase, so no awaiting receiver is chasing)
     awaits, aim = _awaited_passes(scripted & (intent == Intent.PASS), pass_to, target, agent)
-    awaits &= ~chasing
     goal_to = torch.where(awaits[..., None], aim, goal_to)
     tolerance = torch.where(awaits, 0.3, tolerance)
-    if agent is not None:  # player 0 goes where its agent says (column 0 replaced)
-        goal_to = torch.cat((agent.move_to[:, None], goal_to[:, 1:]), dim=1)
-        tolerance = torch.cat((agent.tolerance[:, None], tolerance[:, 1:]), dim=1)
-        power = torch.cat((agent.power[:, None], power[:, 1:]), dim=1)
+    if agent is not None:  # player 0 goes where its agent says
+        goal_to = _with_agent_column(agent.move_to, goal_to)
+        tolerance = _with_agent_column(agent.tolerance, tolerance)
+        power = _with_agent_column(agent.power, power)
     plan = Plan(goal_to, tolerance, power)
 
     # 3. holders kick (or collect, or hold the ball in front of them); the agent's kicks last
@@ -574,16 +574,21 @@ def _awaited_passes(
     """
     n_off = passing.shape[1]
     if agent is not None:
-        agent_passes = agent.kicks & (agent.pass_to >= 0)
-        passing = torch.cat((agent_passes[:, None], passing[:, 1:]), dim=1)
-        pass_to = torch.cat((agent.pass_to.clamp_min(0)[:, None], pass_to[:, 1:]), dim=1)
-        target = torch.cat((agent.kick_target[:, None], target[:, 1:]), dim=1)
+        passing = _with_agent_column(agent.kicks & (agent.pass_to >= 0), passing)
+        pass_to = _with_agent_column(agent.pass_to.clamp_min(0), pass_to)
+        target = _with_agent_column(agent.kick_target, target)
     lanes = torch.arange(n_off, device=passing.device)
     # [B, passer, receiver]: this holder passes to that player
-    to = passing[..., None] & (pass_to[..., None] == lanes)
-    count = to.sum(dim=1)  # [B, n_off]
-    aim = (to[..., None] * target[:, :, None]).sum(dim=1) / count.clamp_min(1)[..., None]
+    passes_to = (passing[..., None] & (pass_to[..., None] == lanes)).to(target.dtype)
+    count = passes_to.sum(dim=1)  # [B, n_off]
+    aim = (passes_to[..., None] * target[:, :, None]).sum(dim=1) / count.clamp_min(1)[..., None]
     return count > 0, aim
+
+
+def _with_agent_column(agent: torch.Tensor, offense: torch.Tensor) -> torch.Tensor:
+    """``offense`` (``[B, n_off, ...]``) with column 0, the agent's player, replaced by ``agent``
+    (``[B, ...]``)."""
+    return torch.cat((agent[:, None], offense[:, 1:]), dim=1)
 
 
 def _merge(full: torch.Tensor, offense: torch.Tensor) -> torch.Tensor:
