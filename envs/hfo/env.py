@@ -98,8 +98,7 @@ Version History:
       custom ``OffenseBehavior`` learns of a pass only at the kick, as before).
       TO_BALL goes to where the agent first reaches the ball (its intercept point, within
       0.2 m as the dribbles' chase; it went to within 0.5 m of where the ball was), so the
-      agent can meet a pass. Same observations, actions and
-      rewards.
+      agent can meet a pass. Same observations, actions and rewards.
 """
 
 from __future__ import annotations
