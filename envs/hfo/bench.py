@@ -200,6 +200,7 @@ class Comparison:
     ratio: float  # median of the rounds' ratios
     ratio_min: float
     ratio_max: float
+    ratio_quartiles: tuple[float, float]  # the rounds' 25th and 75th percentiles
     rounds: int
     device: str
     threads: int
@@ -218,7 +219,8 @@ def compare_records(
 
     Each round measures the baseline, ``name`` and the baseline again for ``seconds`` each, and
     divides ``name``'s rate by the mean of the two baseline rates; the result is the median over
-    the rounds (with their range). Drifts of the machine's speed slower than a round cancel.
+    the rounds (with their range and quartiles). Drifts of the machine's speed slower than a
+    round cancel.
     """
     if rounds < 1:
         raise ValueError(f"rounds = {rounds}: need at least 1")
@@ -244,10 +246,19 @@ def compare_records(
         ratio=round(statistics.median(ratios), 3),
         ratio_min=round(min(ratios), 3),
         ratio_max=round(max(ratios), 3),
+        ratio_quartiles=_quartiles(ratios),
         rounds=rounds,
         device=device,
         threads=torch.get_num_threads(),
     )
+
+
+def _quartiles(values: list[float]) -> tuple[float, float]:
+    """The 25th and 75th percentiles of ``values`` (both the value itself for one)."""
+    if len(values) == 1:
+        return (round(values[0], 3),) * 2
+    low, _, high = statistics.quantiles(values, n=4, method="inclusive")
+    return round(low, 3), round(high, 3)
 
 
 def _sync(device: str) -> None:

@@ -38,7 +38,8 @@ def test_comparison_gives_the_ratio_of_the_rates(sleepy_scenarios):
     out = bench.compare_records("test/slow", "test/fast", 8, rounds=3, seconds=0.1)
     assert out.rounds == 3 and out.name == "test/slow" and out.baseline == "test/fast"
     assert 0.4 < out.ratio < 0.65  # 4 ms against 2 ms a step, plus the sleeps' overhead
-    assert out.ratio_min <= out.ratio <= out.ratio_max
+    low, high = out.ratio_quartiles
+    assert out.ratio_min <= low <= out.ratio <= high <= out.ratio_max
     assert out.cycles_per_s < out.baseline_cycles_per_s
 
 
