@@ -43,6 +43,11 @@ def test_comparison_gives_the_ratio_of_the_rates(sleepy_scenarios):
     assert out.cycles_per_s < out.baseline_cycles_per_s
 
 
+def test_one_round_is_its_own_quartiles(sleepy_scenarios):
+    out = bench.compare_records("test/slow", "test/fast", 8, rounds=1, seconds=0.05)
+    assert out.ratio_quartiles == (out.ratio, out.ratio) == (out.ratio_min, out.ratio_max)
+
+
 def test_unknown_names_and_no_rounds_are_refused(sleepy_scenarios):
     with pytest.raises(KeyError, match="unknown benchmark 'nope'"):
         bench.compare_records("nope", "test/fast", 8, rounds=1, seconds=0.01)
