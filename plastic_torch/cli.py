@@ -74,7 +74,7 @@ def _add_config_args(parser: argparse.ArgumentParser, device: bool = True) -> No
 
 
 def cmd_bench(args: argparse.Namespace) -> None:
-    from envs.hfo.bench import SCENARIOS, compare_records, run_suite
+    from envs.hfo.tools.bench import SCENARIOS, compare_records, run_suite
 
     names = args.name or sorted(SCENARIOS)
     sizes = tuple(args.num_envs)
@@ -133,7 +133,7 @@ def cmd_render(args: argparse.Namespace) -> Path:
 
 
 def cmd_behaviors(args: argparse.Namespace) -> None:
-    from envs.hfo.behaviors.report import behavior_report
+    from envs.hfo.tools.behavior_report import behavior_report
 
     config = _hfo_config(args)
     name = args.config.stem if args.config else args.preset
@@ -147,7 +147,7 @@ def cmd_behaviors(args: argparse.Namespace) -> None:
 
 
 def cmd_sanity(args: argparse.Namespace) -> None:
-    from envs.hfo.sanity import scoring_rates
+    from envs.hfo.tools.sanity import scoring_rates
 
     rates = scoring_rates(args.preset, args.episodes, args.seed, args.device)
     lines = [
@@ -191,7 +191,7 @@ def cmd_demo(args: argparse.Namespace) -> None:
 def cmd_soak(args: argparse.Namespace) -> dict:
     from tqdm import tqdm
 
-    from envs.hfo.soak import soak
+    from envs.hfo.tools.soak import soak
 
     config = _hfo_config(args)
     with tqdm(total=args.episodes, unit="ep", disable=None, mininterval=5) as bar:

@@ -70,7 +70,7 @@ def _collect_shard(job: tuple) -> tuple:
     """One shard of exploration data (runs on a worker): ``(exp, type, type index, k)`` ->
     ``(transitions, seconds)``. The policy's seed depends on the type and the shard only, so a
     shard's data is the same on any worker, in any order, after any restart."""
-    from envs.hfo.policies import RandomLegalPolicy
+    from envs.hfo.reference_agents import RandomLegalPolicy
     from plastic_torch.collect import play_shard
 
     exp, teammate, i, k = job
@@ -338,8 +338,8 @@ def cmd_evaluate(args: argparse.Namespace) -> Path:
 
 def _actors(exp, library) -> dict:
     """Cross-play rows: each library policy, the combined policy, random legal actions and the
-    hand-written heuristic (``envs.hfo.policies``)."""
-    from envs.hfo.policies import HeuristicPolicy, RandomLegalPolicy
+    hand-written heuristic (``envs.hfo.reference_agents``)."""
+    from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
     from plastic_torch.q_function import masked_max
 
     def greedy(q):

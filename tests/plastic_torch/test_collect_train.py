@@ -15,7 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from envs.hfo.env import ENV_VERSION, make_env
-from envs.hfo.policies import RandomLegalPolicy
+from envs.hfo.reference_agents import RandomLegalPolicy
 from plastic_torch.collect import (
     CollectConfig,
     collect_type,

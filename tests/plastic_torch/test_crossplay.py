@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from envs.hfo.env import make_env
-from envs.hfo.policies import HeuristicPolicy, RandomLegalPolicy
+from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
 from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
 
 TYPES = ["formation", "long_ball"]

@@ -19,11 +19,11 @@ from envs.hfo.behaviors import (
     resolve_teammate,
     sample_styles,
 )
-from envs.hfo.behaviors.kick_outcomes import OUTCOMES
-from envs.hfo.behaviors.report import STATS, behavior_report, distinct_pairs
 from envs.hfo.params import HFOConfig
 from envs.hfo.skills import Action
 from envs.hfo.state import Status
+from envs.hfo.tools.behavior_report import STATS, behavior_report, distinct_pairs
+from envs.hfo.tools.kick_outcomes import OUTCOMES
 
 
 def test_seven_named_styles_within_bounds():

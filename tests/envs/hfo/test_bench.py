@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from envs.hfo import bench
+from envs.hfo.tools import bench
 
 
 @pytest.fixture
@@ -59,7 +59,7 @@ def test_env_steps_count_the_cycles_of_the_episodes_they_end():
     """The env scenario counts what each step played, the ended episodes' last cycles too (the
     reset that follows writes 0 cycles into their rows of the same tensordict)."""
     from envs.hfo.env import make_env
-    from envs.hfo.policies import RandomLegalPolicy
+    from envs.hfo.reference_agents import RandomLegalPolicy
 
     env = make_env("limited", num_envs=16, seed=3, mode="async")
     played = []  # per step: (cycles summed over the batch, of them in ended episodes, decisions)

@@ -10,7 +10,7 @@ from torchrl.envs.utils import _update_during_reset, check_env_specs
 
 from envs.hfo.env import HFOEnv, make_env, merge_reset_rows
 from envs.hfo.params import HFOConfig
-from envs.hfo.policies import RandomLegalPolicy
+from envs.hfo.reference_agents import RandomLegalPolicy
 from envs.hfo.state import Status, WorldState
 
 
@@ -413,7 +413,7 @@ def test_collector_keeps_types_and_statuses_consistent_across_resets():
 
 @pytest.fixture(scope="module")
 def sanity_rates():
-    from envs.hfo.sanity import scoring_rates
+    from envs.hfo.tools.sanity import scoring_rates
 
     return scoring_rates("limited", episodes=700, seed=0)
 

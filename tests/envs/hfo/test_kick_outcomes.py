@@ -2,8 +2,8 @@
 
 import torch
 
-from envs.hfo.behaviors.kick_outcomes import OUTCOMES, KickOutcomes
 from envs.hfo.state import Status, WorldState
+from envs.hfo.tools.kick_outcomes import OUTCOMES, KickOutcomes
 
 # players: attackers 0 (the kicker) and 1, then defenders 2 (goalie) and 3
 FAR = [[-30.0, 30.0], [-30.0, -30.0], [52.0, 0.0], [-30.0, 0.0]]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from envs.hfo.params import HFOConfig
-from envs.hfo.soak import soak
+from envs.hfo.tools.soak import soak
 
 
 def test_soak_counts_every_episode_and_finds_no_bad_state():

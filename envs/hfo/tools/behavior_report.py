@@ -5,7 +5,7 @@ preset's defense; per type the scoring rate and end-status mix, passes / shots /
 episode, the mean distance to the goal of its shots, and the mean spread of its off-ball
 attackers (their distance to the ball), each with a 95 % confidence interval. :func:`distinct_pairs`
 checks that every pair of types differs in at least one statistic beyond its 95 % interval. A
-second table says where the passes and shots went (:mod:`~envs.hfo.behaviors.kick_outcomes`): the
+second table says where the passes and shots went (:mod:`~envs.hfo.tools.kick_outcomes`): the
 fraction of them that reached a teammate, an opponent, went out of play, scored.
 
 ``plastic behaviors --preset limited --episodes 2000`` writes the table.
@@ -18,11 +18,11 @@ from dataclasses import dataclass, field
 
 import torch
 
-from envs.hfo.behaviors.kick_outcomes import KINDS, OUTCOMES, KickOutcomes
 from envs.hfo.behaviors.offense import STYLES
 from envs.hfo.behaviors.team import ScriptedMatch, ScriptedTeam, TeammateSpec
 from envs.hfo.params import HFOConfig
 from envs.hfo.state import Status
+from envs.hfo.tools.kick_outcomes import KINDS, OUTCOMES, KickOutcomes
 
 __all__ = ["STATS", "BehaviorReport", "behavior_report", "distinct_pairs"]
 
@@ -97,7 +97,7 @@ class BehaviorReport:
             "happened first after the kick, at the end of a cycle -- a goal, out of bounds, a "
             "defender or another attacker had the ball in reach, the kicker kicked it again, "
             "or the episode ended otherwise; ± 95 % CI over episodes "
-            "(`envs/hfo/behaviors/kick_outcomes.py`).",
+            "(`envs/hfo/tools/kick_outcomes.py`).",
         ]
         for kind in KINDS:
             lines += [

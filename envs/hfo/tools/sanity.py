@@ -4,7 +4,7 @@
 evenly) for
 
 * ``random`` -- the ad hoc agent takes uniformly random legal high-level actions;
-* ``heuristic`` -- the hand-written :class:`~envs.hfo.policies.HeuristicPolicy`;
+* ``heuristic`` -- the hand-written :class:`~envs.hfo.reference_agents.HeuristicPolicy`;
 * ``down_one`` -- the team without the ad hoc agent (1v2 / 3v5), all scripted;
 * ``scripted_team`` -- a full team of scripted players of one type (2v2 / 4v5), no ad hoc agent;
 
@@ -21,7 +21,7 @@ import torch
 from envs.hfo.behaviors import STYLES, ScriptedMatch, ScriptedTeam
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig
-from envs.hfo.policies import HeuristicPolicy, RandomLegalPolicy
+from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
 from envs.hfo.state import Status
 
 __all__ = ["scoring_rates"]

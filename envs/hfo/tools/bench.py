@@ -103,7 +103,7 @@ def _env_random_actions(preset: str, mode: str) -> Scenario:
 
     def build(batch_size: int, device: str, seed: int):
         from envs.hfo.env import make_env
-        from envs.hfo.policies import RandomLegalPolicy
+        from envs.hfo.reference_agents import RandomLegalPolicy
 
         env = make_env(preset, num_envs=batch_size, device=device, seed=seed, mode=mode)
         return _env_stepper(env, RandomLegalPolicy(seed, device))
@@ -280,7 +280,7 @@ def run_suite(
             raise KeyError(f"unknown benchmark {name!r}; known: {sorted(SCENARIOS)}")
         for batch in batch_sizes:
             if isolate:
-                cmd = [sys.executable, "-m", "envs.hfo.bench", "--one", name, str(batch)]
+                cmd = [sys.executable, "-m", "envs.hfo.tools.bench", "--one", name, str(batch)]
                 cmd += ["--device", device, "--seconds", str(seconds)]
                 out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
                 records.append(json.loads(out.strip().splitlines()[-1]))
