@@ -6,60 +6,70 @@ a change of behaviour changes them and bumps ``ENV_VERSION``. Usage:
     PYTHONPATH=. python scripts/rollout_digest.py [--out FILE]
 """
 
+from __future__ import annotations
+
+import argparse
 import hashlib
 import json
-import sys
+from pathlib import Path
 
 import torch
 
-torch.set_num_threads(1)
-from envs.hfo.behaviors import ScriptedMatch, ScriptedTeam
+from envs.hfo.behaviors import STYLES, ScriptedMatch, ScriptedTeam
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig
 from envs.hfo.reference_agents import RandomLegalPolicy
 
 
-def h_td(h, td):
+def _update(digest, td) -> None:
+    """Every leaf of a tensordict, in key order, into ``digest``."""
     for key in sorted(td.keys(include_nested=True, leaves_only=True), key=str):
-        t = td.get(key)
-        h.update(str(key).encode())
-        h.update(t.detach().cpu().contiguous().numpy().tobytes())
+        digest.update(str(key).encode())
+        digest.update(td.get(key).detach().cpu().contiguous().numpy().tobytes())
 
 
-def env_digest(preset, mode, steps=60, n=48):
-    env = make_env(preset, num_envs=n, seed=3, mode=mode)
-    pol = RandomLegalPolicy(5)
-    h = hashlib.sha256()
+def env_digest(preset: str, mode: str, steps: int = 60, num_envs: int = 48) -> str:
+    """Random legal decisions in the env (seed 3, policy seed 5): every step's tensordict."""
+    env = make_env(preset, num_envs=num_envs, seed=3, mode=mode)
+    policy = RandomLegalPolicy(5)
+    digest = hashlib.sha256()
     td = env.reset()
     for _ in range(steps):
-        td = pol(td)
-        td = env.step(td)
-        h_td(h, td)
-        td = env.step_mdp(td) if hasattr(env, "step_mdp") else td["next"]
-    return h.hexdigest()
+        td = env.step(policy(td))
+        _update(digest, td)
+        td = env.step_mdp(td)
+    return digest.hexdigest()
 
 
-def match_digest(preset, cycles=400, n=64):
+def match_digest(preset: str, cycles: int = 400, num_envs: int = 64) -> str:
+    """All-scripted play, the seven styles spread over the batch (seed 7): every cycle's state."""
     config = HFOConfig.preset(preset)
-    from envs.hfo.behaviors import STYLES
-
     team = ScriptedTeam(config, list(STYLES))
-    types = torch.arange(n) % len(STYLES)
-    m = ScriptedMatch(config, team, types, n, seed=7)
-    h = hashlib.sha256()
+    match = ScriptedMatch(config, team, torch.arange(num_envs) % len(STYLES), num_envs, seed=7)
+    digest = hashlib.sha256()
     for _ in range(cycles):
-        m.step()
-        s = m.sim.state
+        match.step()
+        s = match.sim.state
         for t in (s.ball_pos, s.ball_vel, s.player_pos, s.player_vel, s.status):
-            h.update(t.contiguous().numpy().tobytes())
-    return h.hexdigest()
+            digest.update(t.contiguous().numpy().tobytes())
+    return digest.hexdigest()
 
 
-out = {}
-for preset in ("limited", "full"):
-    for mode in ("sync", "async"):
-        out[f"env/{preset}/{mode}"] = env_digest(preset, mode)
-    out[f"match/{preset}"] = match_digest(preset)
-print(json.dumps(out, indent=1))
-if len(sys.argv) > 2 and sys.argv[1] == "--out":
-    open(sys.argv[2], "w").write(json.dumps(out, indent=1) + "\n")
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, help="also write the digests here (JSON)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    digests = {}
+    for preset in ("limited", "full"):
+        for mode in ("sync", "async"):
+            digests[f"env/{preset}/{mode}"] = env_digest(preset, mode)
+        digests[f"match/{preset}"] = match_digest(preset)
+    text = json.dumps(digests, indent=1)
+    print(text)
+    if args.out:
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
