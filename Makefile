@@ -55,7 +55,7 @@ gpu-check:
 	mkdir -p runs/gpu
 	set -o pipefail; PYTHONPATH=/tmp/site:. python3 -m pytest -q -m cuda -p no:cacheprovider \
 		2>&1 | tee runs/gpu/tests.log
-	PYTHONPATH=/tmp/site:. python3 -m plastic_torch.cli bench --device cuda --in-process \
+	PYTHONPATH=/tmp/site:. python3 -m plastic_torch.app.cli bench --device cuda --in-process \
 		$(foreach n,$(GPU_BENCH),--name $(n)) --num-envs 4096 16384 65536 --seconds 3 \
 		--out runs/gpu/bench_cuda.json
 

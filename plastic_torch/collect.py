@@ -1,8 +1,8 @@
 """Collecting exploration data: exactly N episodes per teammate type, on disk, resumable.
 
-Works with any torchrl environment that follows the SMDP convention of ``envs.hfo.HFOEnv``: each
-frame has ``next/decision`` (an option ended there), and ``next/option`` holds that option's start
-``observation`` and ``teammates``, its ``action``, summed ``reward`` and ``cycles``; ``next``
+Works with any torchrl environment that follows the SMDP convention (``envs.hfo``'s env is one):
+each frame has ``next/decision`` (an option ended there), and ``next/option`` holds that option's
+start ``observation`` and ``teammates``, its ``action``, summed ``reward`` and ``cycles``; ``next``
 carries the observation, ``action_mask``, ``teammates``, ``done`` and ``status`` after it. Frames
 come from a torchrl :class:`~torchrl.collectors.Collector` (auto-resetting ended episodes).
 
@@ -146,16 +146,12 @@ def collect_type(
     Args:
         make_env: ``(seed, num_envs) -> env`` whose episodes all play with this type.
         policy: the exploration policy (``tensordict -> tensordict`` with ``action``).
-        env_version: recorded in the folder and checked on resume (None: this code's
-            ``envs.hfo.env.ENV_VERSION``).
+        env_version: the environment's version, recorded in the folder and checked on resume
+            (None: not recorded, not checked).
 
     Returns:
         The type's folder. Running again with the same arguments continues an interrupted run.
     """
-    if env_version is None:
-        from envs.hfo.env import ENV_VERSION
-
-        env_version = ENV_VERSION
     folder = Path(root) / type_name
     for k, episodes in missing_shards(folder, config, env_version):
         started = time.perf_counter()

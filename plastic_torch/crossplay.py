@@ -23,7 +23,9 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
+from plastic_torch.contract import TaskSpec
 from plastic_torch.evaluate import run_trials
+from plastic_torch.markdown import markdown_table
 from plastic_torch.selectors import FixedSelector
 
 __all__ = ["CrossPlayResult", "cross_play", "write_cross_play"]
@@ -96,6 +98,8 @@ def cross_play(
     episodes: int = 1000,
     slots: int = 125,
     seed: int = 0,
+    *,
+    spec: TaskSpec,
 ) -> CrossPlayResult:
     """Every actor with every teammate type, ``episodes`` episodes per cell, all cells in one
     batch: ``slots`` slots per cell (or the largest divisor of ``episodes`` below it, so that the
@@ -105,6 +109,7 @@ def cross_play(
         make_env: ``(seed, num_envs, types [N]) -> env`` whose teammate list is ``columns``.
         actors: row name -> actor.
         columns: the environment's teammate types, in its order.
+        spec: the task's facts (its goal status).
     """
     if episodes < 1 or slots < 1:
         raise ValueError(f"episodes = {episodes}, slots = {slots}: both must be >= 1")
@@ -126,7 +131,9 @@ def cross_play(
         return action
 
     selector = FixedSelector(row_of, per_slot, num_entries=r)
-    result = run_trials(make_env, None, selector, column_of, per_slot, seed=seed, act=act)
+    result = run_trials(
+        make_env, None, selector, column_of, per_slot, seed=seed, act=act, spec=spec
+    )
     scored = result.scored.reshape(r, c, slots * per_slot)  # [R, C, episodes per cell]
     played = torch.full((r, c), slots * per_slot)
     return CrossPlayResult(rows, columns, scored.sum(dim=2), played)
@@ -156,17 +163,17 @@ def _table(result: CrossPlayResult, meta: dict) -> str:
         f"Fraction of {int(result.episodes[0, 0])} episodes per cell that scored (± standard "
         f"error), seed {meta.get('seed')}. **Bold**: the best per-type policy in its column.",
         "",
-        "| policy | " + " | ".join(result.columns) + " |",
-        "|---" * (len(result.columns) + 1) + "|",
     ]
     typed = [i for i, r in enumerate(result.rows) if r in result.columns]
     best = {j: max(typed, key=lambda i, j=j: float(f[i, j])) for j in range(len(result.columns))}
+    rows = []
     for i, row in enumerate(result.rows):
-        cells = []
+        cells = [row]
         for j in range(len(result.columns)):
             text = f"{f[i, j]:.3f} ± {se[i, j]:.3f}"
             cells.append(f"**{text}**" if typed and best[j] == i else text)
-        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+        rows.append(cells)
+    lines.append(markdown_table(["policy", *result.columns], rows).rstrip("\n"))
     wins = result.diagonal_wins()
     lines += [
         "",

@@ -22,14 +22,13 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 
+from plastic_torch.contract import TaskSpec
 from plastic_torch.library import PolicyLibrary
 from plastic_torch.q_function import masked_max
 from plastic_torch.selectors import COMBINED, Selector
-from plastic_torch.train import model_inputs
 
 __all__ = ["Act", "EvalResult", "library_actor", "run_trials", "two_proportion_test"]
 
-GOAL = 1  # HFO's status code of a goal
 
 #: ``act(choice [H], td [H]) -> actions [H]``: the actions of the deciding trials, given the entry
 #: (or actor) index each one's selector chose.
@@ -96,6 +95,8 @@ def run_trials(
     progress: Callable[[int], None] | None = None,
     act: Act | None = None,
     allowed: torch.Tensor | None = None,
+    *,
+    spec: TaskSpec,
 ) -> EvalResult:
     """Play ``episodes`` episodes of each of the trials.
 
@@ -109,6 +110,7 @@ def run_trials(
         episodes: per trial.
         act: maps the selector's choices to actions (default: greedy with the library's entry).
         allowed: ``[N, E]`` the entries each trial's library holds (None: all).
+        spec: the task's facts (the goal status, the teammate models' matching state).
 
     The env, the actions and the library's Q functions and models run on the env's device; the
     selector and the bookkeeping stay on the CPU (a few ``[N]`` flags cross per step).
@@ -141,7 +143,7 @@ def run_trials(
             rows = decision.nonzero().squeeze(1)
             at = rows.to(device)
             option = out.get("option")[at]
-            s = model_inputs(option.get("observation"), option.get("teammates"))
+            s = spec.model_inputs(option.get("observation"), option.get("teammates"))
             p = library.likelihoods(s, option.get("teammates"), out.get("teammates")[at])
             likelihood = torch.zeros(n, len(library))
             likelihood[rows] = p.T.cpu()  # [E, H] -> [H, E]
@@ -149,7 +151,7 @@ def run_trials(
         done = out.get("done").reshape(-1).cpu() & (played < episodes)
         if bool(done.any()):
             idx = done.nonzero().squeeze(1)
-            goal = out.get("status").reshape(-1).cpu() == GOAL
+            goal = out.get("status").reshape(-1).cpu() == spec.goal_status
             scored[idx, played[idx]] = goal[idx]
             if belief_log is not None:
                 belief_log[idx, played[idx]] = selector.belief[idx]

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 from tqdm.auto import trange
 
+from plastic_torch.configs import strict_from_dict
 from plastic_torch.q_function import QConfig, QFunction, masked_max
 
 if TYPE_CHECKING:
@@ -77,11 +78,7 @@ class FQIConfig:
     @classmethod
     def from_dict(cls, data: dict) -> FQIConfig:
         """Builds a config from a dict, rejecting unknown keys by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"FQIConfig: unknown key(s) {unknown}; known: {sorted(known)}")
-        return cls(**data)
+        return strict_from_dict(cls, data, "fqi")
 
 
 @dataclass

@@ -21,9 +21,10 @@ from dataclasses import replace
 import torch
 from tensordict import TensorDict
 
+from plastic_torch.contract import TaskSpec
 from plastic_torch.selectors import belief_update
 from plastic_torch.teammate_model import TeammateModelConfig
-from plastic_torch.train import fit_teammate_model, model_inputs
+from plastic_torch.train import fit_teammate_model
 
 __all__ = ["capacity_study", "split_episodes"]
 
@@ -59,6 +60,7 @@ def capacity_study(
     datasets: dict[str, TensorDict],
     capacities: list[int],
     config: TeammateModelConfig,
+    spec: TaskSpec,
     test_episodes: int = 500,
     queries: int = 1000,
     eta: float = 0.1,
@@ -71,25 +73,26 @@ def capacity_study(
     for capacity in capacities:
         cfg = replace(config, capacity=capacity)
         started = time.perf_counter()
-        models = [fit_teammate_model(splits[n][0], cfg) for n in names]
+        models = [fit_teammate_model(splits[n][0], cfg, spec) for n in names]
         fit_s = time.perf_counter() - started
         top1 = episode_top1 = belief_true = error = 0.0
         for j, name in enumerate(names):
             test = splits[name][1]
             x, x_next = test["teammates"].float(), test["next_teammates"].float()
-            s = model_inputs(test["observation"].float(), x)
+            s = spec.model_inputs(test["observation"].float(), x)
             log_p = torch.stack([m.log_likelihood(s, x, x_next) for m in models])  # [E, n]
             top1 += float((log_p.argmax(dim=0) == j).float().mean())
             episode, inverse = test["episode"].unique(return_inverse=True)
             summed = torch.zeros(len(names), len(episode)).index_add_(1, inverse, log_p)
             episode_top1 += float((summed.argmax(dim=0) == j).float().mean())
             belief_true += float(_per_episode_beliefs(log_p, test["episode"], eta)[:, j].mean())
-            moved = models[j].predict(s, x).reshape(len(s), -1, 3)[..., :2]
-            actual = x_next.reshape(len(s), -1, 3)[..., :2]
+            xy = list(spec.position_components)
+            moved = models[j].predict(s, x).reshape(len(s), -1, spec.components)[..., xy]
+            actual = x_next.reshape(len(s), -1, spec.components)[..., xy]
             error += float((moved - actual).norm(dim=-1).mean())
         probe = splits[names[0]][1][:queries]
         x = probe["teammates"].float()
-        s = model_inputs(probe["observation"].float(), x)
+        s = spec.model_inputs(probe["observation"].float(), x)
         times = []
         for _ in range(5):
             t = time.perf_counter()

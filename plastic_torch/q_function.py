@@ -14,12 +14,13 @@ methods, which is what Fitted Q Iteration uses to tile every stored state only o
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 
 import torch
 from torch import Tensor, nn
 from torch.nn.functional import embedding_bag, mse_loss
 
+from plastic_torch.configs import strict_from_dict
 from plastic_torch.tile_coding import TileCoder, TileCodingConfig
 
 HEADS = ("linear", "mlp")
@@ -90,11 +91,7 @@ class QConfig:
     @classmethod
     def from_dict(cls, data: dict) -> QConfig:
         """Builds a config from a dict, rejecting unknown keys by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"QConfig: unknown key(s) {unknown}; known: {sorted(known)}")
-        return cls(**data)
+        return strict_from_dict(cls, data, "q")
 
 
 def masked_max(q: Tensor, legal: Tensor) -> tuple[Tensor, Tensor]:

@@ -24,10 +24,12 @@ bijection on 32-bit words); the table row is ``h mod table_size``. Distinct tile
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import torch
 from torch import Tensor, nn
+
+from plastic_torch.configs import strict_from_dict
 
 MASK32 = 0xFFFFFFFF  # 32-bit word mask
 _MURMUR_C1 = 0x85EBCA6B  # MurmurHash3 fmix32 multipliers
@@ -123,11 +125,7 @@ class TileCodingConfig:
     @classmethod
     def from_dict(cls, data: dict) -> TileCodingConfig:
         """Builds a config from a dict, rejecting unknown keys by name."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"TileCodingConfig: unknown key(s) {unknown}; known: {sorted(known)}")
-        return cls(**data)
+        return strict_from_dict(cls, data, "q.tile_coding")
 
 
 def mul32(a: Tensor, b: int) -> Tensor:

@@ -1,36 +1,22 @@
 """Fitting a library entry from collected transitions: the policy (FQI) and the teammate model.
 
 The teammate model matches states on the agent's features plus its teammates' scaled states
-(``x / 52.5, y / 34, body / 180``): the paper's limited feature set alone does not say where the
-teammate is, and where it is decides where it goes. It predicts each teammate's x, y (m) and body
-direction (deg) after a decision.
+(:meth:`~plastic_torch.contract.TaskSpec.model_inputs`): the paper's limited feature set alone does
+not say where the teammate is, and where it is decides where it goes. It predicts each teammate's
+state (in HFO: x, y in m and body direction in deg) after a decision.
 """
 
 from __future__ import annotations
 
-import torch
 from tensordict import TensorDict
 from torch.utils.tensorboard import SummaryWriter
 
+from plastic_torch.contract import TaskSpec
 from plastic_torch.fqi import FQIConfig, Transitions, fitted_q_iteration
 from plastic_torch.q_function import QConfig, QFunction
 from plastic_torch.teammate_model import NearestNeighborModel, TeammateModelConfig
 
-__all__ = ["fit_policy", "fit_teammate_model", "model_inputs", "teammate_is_angle"]
-
-TEAMMATE_SCALE = (52.5, 34.0, 180.0)  # x, y, body: scales of the matching features
-
-
-def teammate_is_angle(num_teammates: int) -> torch.Tensor:
-    """``[3T]`` bool: which teammate components are orientations (every third: the body)."""
-    return torch.tensor([False, False, True] * num_teammates)
-
-
-def model_inputs(observation: torch.Tensor, teammates: torch.Tensor) -> torch.Tensor:
-    """``[N, F]`` features and ``[N, 3T]`` teammates -> ``[N, F + 3T]`` matching states."""
-    T = teammates.shape[-1] // 3
-    scale = torch.tensor(TEAMMATE_SCALE * T, dtype=teammates.dtype, device=teammates.device)
-    return torch.cat((observation, teammates / scale), dim=-1)
+__all__ = ["fit_policy", "fit_teammate_model"]
 
 
 def fit_policy(
@@ -54,11 +40,11 @@ def fit_policy(
     return fitted_q_iteration(transitions, q, fqi_config, writer=writer)
 
 
-def fit_teammate_model(data: TensorDict, config: TeammateModelConfig) -> NearestNeighborModel:
+def fit_teammate_model(
+    data: TensorDict, config: TeammateModelConfig, spec: TaskSpec
+) -> NearestNeighborModel:
     """The nearest-neighbour model of the teammates' next states."""
     teammates = data["teammates"].float()
-    states = model_inputs(data["observation"].float(), teammates)
-    model = NearestNeighborModel(
-        states.shape[1], teammate_is_angle(teammates.shape[1] // 3), config
-    )
+    states = spec.model_inputs(data["observation"].float(), teammates)
+    model = NearestNeighborModel(states.shape[1], spec.is_angle(), config)
     return model.fit(states, teammates, data["next_teammates"].float())

@@ -9,6 +9,7 @@ from tensordict import TensorDict
 from plastic_torch.model_study import _per_episode_beliefs, capacity_study, split_episodes
 from plastic_torch.selectors import belief_update
 from plastic_torch.teammate_model import TeammateModelConfig
+from tests.plastic_torch.specs import toy_spec
 
 
 def test_beliefs_follow_algorithm_1_decision_by_decision_within_each_episode():
@@ -47,7 +48,9 @@ def test_models_that_move_differently_are_told_apart():
     data = {"left": _fake_type(-6.0, 100, gen), "right": _fake_type(6.0, 100, gen)}
     train, test = split_episodes(data["left"], 20)
     assert int(test["episode"].min()) == 80 and int(train["episode"].max()) == 79
-    (record,) = capacity_study(data, [200], TeammateModelConfig(), test_episodes=20, queries=50)
+    (record,) = capacity_study(
+        data, [200], TeammateModelConfig(), toy_spec(), test_episodes=20, queries=50
+    )
     assert record["stored"] == 200 and record["position_error_m"] == pytest.approx(0, abs=1e-4)
     assert record["top1"] == 1.0 and record["episode_top1"] == 1.0
     # 4 decisions per episode, the wrong model's P = exp(-0.5 (12/4)^2) ~ 0.011: loss ~1

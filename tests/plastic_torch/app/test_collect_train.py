@@ -24,9 +24,9 @@ from plastic_torch.collect import (
     write_shard,
 )
 from plastic_torch.library import LibraryError, PolicyLibrary
-from tests.plastic_torch.tiny_experiment import tiny_config
+from tests.plastic_torch.app.tiny_experiment import tiny_config
 
-REPO = Path(__file__).parents[2]
+REPO = Path(__file__).parents[3]
 
 
 def factory(seed: int, num_envs: int):
@@ -35,7 +35,8 @@ def factory(seed: int, num_envs: int):
 
 def test_collect_gives_exactly_the_requested_episodes(tmp_path):
     config = CollectConfig(episodes=250, num_envs=64, shard_episodes=100, frames_per_batch=16)
-    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, log=lambda _: None)
+    collect = dict(log=lambda _: None, env_version=ENV_VERSION)
+    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, **collect)
     data = load_transitions(tmp_path / "formation")
     episodes = data["episode"].unique()
     assert torch.equal(episodes, torch.arange(250))
@@ -47,7 +48,7 @@ def test_collect_gives_exactly_the_requested_episodes(tmp_path):
     progress = json.loads((tmp_path / "formation" / "progress.json").read_text())
     assert progress["env_version"] == ENV_VERSION  # recorded, so a later version refuses it
     # a second run finds everything done and adds nothing
-    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, log=lambda _: None)
+    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, **collect)
     assert len(load_transitions(tmp_path / "formation")) == len(data)
 
 
@@ -93,7 +94,7 @@ SMOKE = tiny_config("t", episodes=200, shard_episodes=50, capacity=5000)
 def _plastic(args, cwd):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.Popen(
-        [sys.executable, "-m", "plastic_torch.cli", *args],
+        [sys.executable, "-m", "plastic_torch.app.cli", *args],
         cwd=cwd,
         env=env,
         stdout=subprocess.DEVNULL,

@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 
 import pytest
 import torch
 
+from plastic_torch.app.config import load_experiment
+from plastic_torch.app.run_dir import RunDir
 from plastic_torch.collect import load_transitions
 from plastic_torch.evaluate import two_proportion_test
-from plastic_torch.experiment import load_experiment
 from plastic_torch.workers import LocalPool, RayPool, WorkerSettings
-from tests.plastic_torch.tiny_experiment import tiny_config
+from tests.plastic_torch.app.tiny_experiment import tiny_config
 
 ray = pytest.importorskip("ray")
 
@@ -57,17 +57,20 @@ def test_a_task_whose_worker_dies_is_run_again(ray_pool, tmp_path):
     assert len({pid for _, pid in results.values()}) >= 2  # spread over several processes
 
 
-def _args(path, *overrides):
-    return argparse.Namespace(config=path, set=list(overrides), types=None)
+def _experiment(path, *overrides, **values):
+    return load_experiment(path, list(overrides), values)
 
 
 def test_ray_collection_writes_the_same_shards_as_local(ray_pool, tmp_path, monkeypatch):
-    from plastic_torch.stages import cmd_collect
+    from plastic_torch.app.stages import collect
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "w.toml").write_text(CONFIG)
-    cmd_collect(_args(tmp_path / "w.toml"))  # local, in this process
-    cmd_collect(_args(tmp_path / "w.toml", "name='w_ray'", "workers.backend='ray'"))
+    for exp in (
+        _experiment(tmp_path / "w.toml"),  # local, in this process
+        _experiment(tmp_path / "w.toml", "name='w_ray'", "workers.backend='ray'"),
+    ):
+        collect.run(exp, RunDir.for_experiment(exp))
     for teammate in ("formation", "soloist"):
         local = load_transitions(tmp_path / "runs" / "w__0" / "data" / teammate)
         remote = load_transitions(tmp_path / "runs" / "w_ray__0" / "data" / teammate)
@@ -81,16 +84,20 @@ def test_reproduce_locally_and_on_ray_gives_the_same_statistics(tmp_path, monkey
     """The same config, local vs Ray with 2 workers: identical data and library (shards are
     seeded), evaluation chunks seeded differently; each method's goal rate over all trials x
     episodes must not differ at p < 0.001 (two-proportion test)."""
-    from plastic_torch.stages import cmd_reproduce
+    from plastic_torch.app.stages import reproduce
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "w.toml").write_text(CONFIG)
     results = {}
     for name, extra in (("local", []), ("ray", ["workers.backend='ray'", "workers.num_workers=2"])):
-        args = _args(tmp_path / "w.toml", f"name='{name}'", *extra)
-        args.trials, args.episodes, args.cross_play_episodes = 200, 3, 20
-        args.methods = "plastic,correct,random,combined,bandit"
-        cmd_reproduce(args)
+        exp = _experiment(
+            tmp_path / "w.toml",
+            f"name='{name}'",
+            *extra,
+            **{"evaluate.trials": 200, "evaluate.episodes": 3, "crossplay.episodes": 20},
+            **{"evaluate.methods": ("plastic", "correct", "random", "combined", "bandit")},
+        )
+        reproduce.run(exp, RunDir.for_experiment(exp))
         folder = tmp_path / "runs" / f"{name}__0" / "results" / "results.json"
         results[name] = json.loads(folder.read_text())["fraction"]
     n = 200 * 3

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from plastic_torch.evaluate import EvalResult, two_proportion_test
+from plastic_torch.markdown import markdown_table
 
 __all__ = ["PAPER", "write_report"]
 
@@ -92,20 +93,15 @@ def _title(preset: str | None, meta: dict) -> str:
 def _table(results, tests, preset, meta) -> str:
     episodes = results[0].scored.shape[1]
     marks = [e for e in (1, 2, 5, 10, 25, 100) if e <= episodes]
-    head = (
-        "| method | "
-        + " | ".join(f"episode {e}" for e in marks)
-        + " | mean | PLASTIC better at p<0.01 |"
-    )
+    head = ["method", *(f"episode {e}" for e in marks), "mean", "PLASTIC better at p<0.01"]
     lines = [
         f"# Evaluation: {_title(preset, meta)}",
         "",
         f"{meta.get('trials')} trials x {episodes} episodes, seed {meta.get('seed')}; "
         "fraction of trials that scored (± standard error).",
         "",
-        head,
-        "|---" * (len(marks) + 3) + "|",
     ]
+    rows = []
     for r in results:
         cells = [f"{r.fraction[e - 1]:.3f} ± {r.stderr[e - 1]:.3f}" for e in marks]
         better = ""
@@ -117,9 +113,8 @@ def _table(results, tests, preset, meta) -> str:
                 if pv < 0.01 and plastic[e] > r.fraction[e]
             )
             better = f"{wins} of {episodes} episodes"
-        lines.append(
-            f"| {r.method} | " + " | ".join(cells) + f" | {r.fraction.mean():.3f} | {better} |"
-        )
+        rows.append([r.method, *cells, f"{r.fraction.mean():.3f}", better])
+    lines.append(markdown_table(head, rows).rstrip("\n"))
     paper = PAPER.get(preset)
     if paper:
         lines += ["", "The paper (its simulator and RoboCup teams, not ours):", ""]

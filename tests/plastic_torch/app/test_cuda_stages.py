@@ -16,24 +16,24 @@ from pathlib import Path
 import pytest
 import torch
 
+from plastic_torch.app.config import load_experiment
 from plastic_torch.collect import load_transitions
 from plastic_torch.evaluate import two_proportion_test
-from plastic_torch.experiment import load_experiment
 from plastic_torch.train import fit_policy
-from tests.plastic_torch.tiny_experiment import tiny_config
+from tests.plastic_torch.app.tiny_experiment import tiny_config
 
 pytestmark = [
     pytest.mark.cuda,
     pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device"),
 ]
 
-REPO = Path(__file__).parents[2]
+REPO = Path(__file__).parents[3]
 TRIALS, EPISODES = 200, 5  # 1,000 episodes per method and device
 
 
 def _plastic(args: list[str], cwd: Path) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "plastic_torch.cli", *args],
+        [sys.executable, "-m", "plastic_torch.app.cli", *args],
         cwd=cwd,
         # the repo first, then what the caller's path holds (on the GPU machine: carried wheels)
         env={

@@ -9,9 +9,12 @@ import torch
 
 from envs.hfo.env import make_env
 from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
+from plastic_torch.app.config import load_experiment
+from plastic_torch.app.task import task_spec
 from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
 
 TYPES = ["formation", "long_ball"]
+SPEC = task_spec(load_experiment(None))
 
 
 def factory(seed, num_envs, types):
@@ -32,7 +35,7 @@ def test_every_cell_plays_its_episodes_with_its_actor_and_type():
     actors = {
         name: recording(name, p) for name, p in (("random", random), ("heuristic", heuristic))
     }
-    result = cross_play(factory, actors, TYPES, episodes=60, slots=60, seed=0)
+    result = cross_play(factory, actors, TYPES, episodes=60, slots=60, seed=0, spec=SPEC)
     assert result.rows == ["random", "heuristic"] and result.columns == TYPES
     assert torch.equal(result.episodes, torch.full((2, 2), 60))  # exactly the episodes asked
     assert ((result.goals >= 0) & (result.goals <= 60)).all()
@@ -44,10 +47,10 @@ def test_every_cell_plays_its_episodes_with_its_actor_and_type():
 def test_episode_counts_round_up_only_without_a_near_divisor():
     policy = RandomLegalPolicy(1)
     actors = {"random": lambda td: policy(td).get("action")}
-    result = cross_play(factory, actors, TYPES, episodes=7, slots=20, seed=1)
+    result = cross_play(factory, actors, TYPES, episodes=7, slots=20, seed=1, spec=SPEC)
     assert torch.equal(result.episodes, torch.full((1, 2), 7))  # 7 slots of one episode
     with pytest.raises(ValueError, match="episodes"):
-        cross_play(factory, actors, TYPES, episodes=0)
+        cross_play(factory, actors, TYPES, episodes=0, spec=SPEC)
 
 
 def hand_made() -> CrossPlayResult:

@@ -7,7 +7,7 @@ from typing import Any
 
 import tomllib
 
-__all__ = ["apply_overrides"]
+__all__ = ["apply_overrides", "set_path"]
 
 
 def apply_overrides(doc: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
@@ -25,11 +25,19 @@ def apply_overrides(doc: dict[str, Any], overrides: list[str]) -> dict[str, Any]
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw  # a bare word is taken as a string
-        *tables, key = path.strip().split(".")
-        node = out
-        for table in tables:
-            node = node.setdefault(table, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"override {item!r}: {table!r} is not a table")
-        node[key] = value
+        try:
+            set_path(out, path.strip(), value)
+        except ValueError as err:
+            raise ValueError(f"override {item!r}: {err}") from None
     return out
+
+
+def set_path(doc: dict[str, Any], path: str, value: Any) -> None:
+    """Set ``doc[a][b][c] = value`` for ``path`` ``a.b.c`` in place (tables made as needed)."""
+    *tables, key = path.split(".")
+    node = doc
+    for table in tables:
+        node = node.setdefault(table, {})
+        if not isinstance(node, dict):
+            raise ValueError(f"{path}: {table!r} is not a table")
+    node[key] = value

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from plastic_torch.experiment import load_experiment
+from plastic_torch.app.config import load_experiment
 
-CONFIGS = sorted((Path(__file__).parents[2] / "configs").glob("*.toml"))
+CONFIGS = sorted((Path(__file__).parents[3] / "configs").glob("*.toml"))
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
@@ -50,17 +50,15 @@ def test_overrides_and_missing_file(tmp_path):
 
 
 def test_the_device_reaches_fqi_and_cli_device_beats_the_config(tmp_path):
-    import argparse
-
-    from plastic_torch.stages import _experiment
+    from plastic_torch.app.cli import _experiment, build_parser
 
     exp = load_experiment(None)
     assert exp.device == "cpu" and exp.fqi.device == "cpu"
     path = tmp_path / "exp.toml"
     path.write_text('device = "cpu"\n[fqi]\ndevice = "cpu"\n')  # the same device twice is fine
     assert load_experiment(path).fqi.device == "cpu"
-    args = argparse.Namespace(config=path, set=["device='cuda:3'"], device="cpu")
-    assert _experiment(args).device == "cpu"  # --device over --set over the file
+    argv = ["train", "--config", str(path), "--set", "device='cuda:3'", "--device", "cpu"]
+    assert _experiment(build_parser().parse_args(argv)).device == "cpu"  # flag > --set > file
 
 
 @pytest.mark.parametrize(
@@ -96,7 +94,7 @@ def test_cuda_without_a_gpu_is_refused_before_anything_runs():
     ],
 )
 def test_cli_refuses_an_unavailable_device_with_exit_2(argv, capsys, tmp_path, monkeypatch):
-    from plastic_torch.cli import main
+    from plastic_torch.app.cli import main
 
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as stop:

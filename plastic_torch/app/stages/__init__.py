@@ -1,0 +1,24 @@
+"""The experiment stages, each ``run(config, run_dir) -> Path`` (no argparse): collect, train,
+evaluate, crossplay, heldout, capacity and reproduce (all of them in order)."""
+
+from plastic_torch.app.stages import (
+    capacity,
+    collect,
+    crossplay,
+    evaluate,
+    heldout,
+    reproduce,
+    train,
+)
+
+STAGES = {
+    "collect": collect.run,
+    "train": train.run,
+    "evaluate": evaluate.run,
+    "crossplay": crossplay.run,
+    "heldout": heldout.run,
+    "capacity": capacity.run,
+    "reproduce": reproduce.run,
+}
+
+__all__ = ["STAGES"]

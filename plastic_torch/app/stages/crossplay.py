@@ -1,0 +1,90 @@
+"""``plastic crossplay``: each library policy (and references) with each library type."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
+from plastic_torch.app.config import ExperimentConfig
+from plastic_torch.app.run_dir import RunDir
+from plastic_torch.app.seeds import derive_seed
+from plastic_torch.app.task import env_factory, load_library, task_spec
+from plastic_torch.contract import TaskSpec
+from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
+from plastic_torch.library import PolicyLibrary
+from plastic_torch.q_function import masked_max
+from plastic_torch.workers import chunk_slices, make_pool
+
+__all__ = ["actors", "run"]
+
+
+def actors(exp: ExperimentConfig, spec: TaskSpec, library: PolicyLibrary) -> dict[str, Callable]:
+    """Cross-play rows: each library policy, the combined policy, random legal actions and the
+    hand-written heuristic (``envs.hfo.reference_agents``)."""
+
+    def greedy(q):
+        return lambda td: masked_max(q.q_values(td.get("observation")), td.get("action_mask"))[1]
+
+    rows = {name: greedy(library[name].q) for name in library.names}
+    if library.combined is not None:
+        rows["combined"] = greedy(library.combined.q)
+    random = RandomLegalPolicy(derive_seed(exp.seed, "crossplay.random_agent"), exp.device)
+    heuristic = HeuristicPolicy(spec.feature_set, spec.num_teammates)
+    rows["random"] = lambda td: random(td).get("action")  # td: a fresh sub-batch
+    rows["heuristic"] = lambda td: heuristic(td).get("action")
+    return rows
+
+
+def _rows(job: dict) -> CrossPlayResult:
+    """Some rows of the cross-play matrix (runs on a worker)."""
+    exp, spec, library = job["exp"], job["spec"], job["library"]
+    every = actors(exp, spec, library)
+    return cross_play(
+        env_factory(exp, library.names),
+        {row: every[row] for row in job["rows"]},
+        library.names,
+        episodes=job["episodes"],
+        seed=derive_seed(exp.seed, "crossplay.env", job["chunk"]),
+        spec=spec,
+    )
+
+
+def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
+    """``[crossplay] episodes`` per cell -> ``crossplay.{json,md,png}`` in the results folder;
+    with W workers the rows run as W chunks."""
+    spec = task_spec(exp)
+    episodes = exp.crossplay.episodes
+    if episodes < 1:
+        raise ValueError(f"crossplay.episodes = {episodes}: must be >= 1 to play a cross-play")
+    with run_dir.stage(exp, "crossplay", spec.env_version) as record:
+        library = load_library(exp, run_dir.library(), spec)
+        started = time.perf_counter()
+        rows = list(actors(exp, spec, library))
+        slices = chunk_slices(len(rows), exp.workers.num_workers)
+        jobs = [
+            {"exp": exp, "spec": spec, "library": library, "rows": rows[part], "chunk": c}
+            | {"episodes": episodes}
+            for c, part in enumerate(slices)
+        ]
+        with make_pool(exp.workers) as pool:
+            parts = {job["chunk"]: part for job, part in pool.run(_rows, jobs)}
+        parts = [parts[c] for c in range(len(slices))]
+        result = CrossPlayResult(
+            rows,
+            library.names,
+            torch.cat([p.goals for p in parts]),
+            torch.cat([p.episodes for p in parts]),
+        )
+    meta = {"seed": exp.seed, "experiment": exp.name, "episodes": episodes, "provenance": record}
+    paths = write_cross_play(result, run_dir.results(exp.evaluate.results), meta)
+    wins = result.diagonal_wins()
+    print(
+        f"cross-play in {time.perf_counter() - started:.0f} s: own policy best in "
+        f"{sum(wins.values())} of {len(wins)} columns\n"
+        f"table:   {paths['table']}\nheatmap: {paths['heatmap']}"
+    )
+    return paths["table"]

@@ -1,0 +1,100 @@
+"""``plastic heldout``: PLASTIC and the baselines when the true type is not in the library.
+
+* ``sampled``: the trials' types are new styles drawn by ``sample_styles`` (no policy or model
+  was trained with them), with the whole library;
+* ``leave_one_out``: the trials' types are the library's, but each trial's library lacks its
+  own type's entry (``allowed``), and its combined policy was fitted without that type.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+
+from envs.hfo.behaviors import sample_styles
+from plastic_torch.app.config import ExperimentConfig
+from plastic_torch.app.reports.evaluation import write_report
+from plastic_torch.app.run_dir import RunDir
+from plastic_torch.app.seeds import derive_seed
+from plastic_torch.app.stages.evaluate import eval_meta
+from plastic_torch.app.stages.methods import run_methods, trial_types
+from plastic_torch.app.stages.train import combined_subsets, load_datasets
+from plastic_torch.app.task import env_factory, library_meta, load_library, task_spec
+from plastic_torch.contract import TaskSpec
+from plastic_torch.evaluate import run_trials
+from plastic_torch.library import LibraryEntry, PolicyLibrary
+from plastic_torch.selectors import FixedSelector
+from plastic_torch.train import fit_policy
+
+__all__ = ["leave_one_out_combined", "run"]
+
+SAMPLED_METHODS = ("plastic", "combined", "bandit", "random")
+LEAVE_ONE_OUT_METHODS = ("plastic", "bandit", "random")  # + the leave-one-out combined
+
+
+def leave_one_out_combined(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec):
+    """A library whose entry ``k`` is a combined policy fitted without type ``k``'s data (the
+    same per-type subsets as the combined policy), trained once and kept in ``library_loo/``."""
+    folder = run_dir.library("library_loo")
+    if (folder / "manifest.json").exists():
+        return load_library(exp, folder, spec)
+    subsets = combined_subsets(exp, load_datasets(exp, run_dir, spec.env_version))
+    entries = []
+    for k, left_out in enumerate(exp.env.teammates):
+        started = time.perf_counter()
+        data = torch.cat([d for i, d in enumerate(subsets) if i != k])
+        q, _ = fit_policy(data, exp.q, exp.fqi, spec.num_actions)
+        entries.append(LibraryEntry(left_out, q, None, {"transitions": data.shape[0]}))
+        print(f"combined without {left_out}: fitted in {time.perf_counter() - started:.0f} s")
+    library = PolicyLibrary(library_meta(exp, spec), entries)
+    library.save(folder)
+    return library
+
+
+def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
+    """Both held-out evaluations -> ``heldout_{sampled,leave_one_out}/`` in the results folder."""
+    spec = task_spec(exp)
+    trials, episodes = exp.evaluate.trials, exp.evaluate.episodes
+    root = run_dir.results(exp.evaluate.results)
+    with run_dir.stage(exp, "heldout", spec.env_version) as record:
+        library = load_library(exp, run_dir.library(), spec)
+        generator = torch.Generator().manual_seed(derive_seed(exp.seed, "heldout.styles"))
+        styles = sample_styles(exp.heldout.types, generator)
+        print(f"== held out: {len(styles)} sampled styles ==")
+        types = trial_types(exp, trials, len(styles))
+        sampled = run_methods(exp, spec, library, styles, SAMPLED_METHODS, types, episodes)
+
+        print("== held out: leave one type out ==")
+        types = trial_types(exp, trials, len(library))
+        allowed = torch.ones(len(types), len(library), dtype=torch.bool)
+        allowed[torch.arange(len(types)), types] = False
+        loo = run_methods(
+            exp, spec, library, library.names, LEAVE_ONE_OUT_METHODS, types, episodes, allowed
+        )
+        loo_combined = leave_one_out_combined(exp, run_dir, spec)
+        started = time.perf_counter()
+        combined = run_trials(
+            env_factory(exp, library.names),
+            loo_combined,
+            FixedSelector(types, episodes, num_entries=len(library)),
+            types,
+            episodes,
+            seed=derive_seed(exp.seed, "eval.env", 0),
+            spec=spec,
+        )
+        combined.method = "combined"
+        print(
+            f"combined  mean fraction scored {combined.fraction.mean():.3f} "
+            f"({time.perf_counter() - started:.0f} s)"
+        )
+        loo.insert(1, combined)
+    styles_meta = [asdict(s) for s in styles]
+    meta = eval_meta(exp, run_dir, record, held_out="sampled", styles=styles_meta)
+    write_report(sampled, root / "heldout_sampled", None, meta)
+    meta = eval_meta(exp, run_dir, record, held_out="leave_one_out")
+    write_report(loo, root / "heldout_leave_one_out", None, meta)
+    print(f"tables:  {root}/heldout_{{sampled,leave_one_out}}/table.md")
+    return root

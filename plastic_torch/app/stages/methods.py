@@ -1,0 +1,127 @@
+"""The methods of an evaluation over the same trials: selectors on workers, and Down One."""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from envs.hfo.behaviors import ScriptedMatch, ScriptedTeam
+from envs.hfo.params import HFOConfig
+from plastic_torch.app.config import ExperimentConfig
+from plastic_torch.app.seeds import derive_seed
+from plastic_torch.app.task import env_factory
+from plastic_torch.contract import TaskSpec
+from plastic_torch.evaluate import EvalResult, run_trials
+from plastic_torch.library import PolicyLibrary
+from plastic_torch.selectors import SELECTORS, make_selector
+from plastic_torch.workers import chunk_slices, make_pool
+
+__all__ = ["check_methods", "down_one", "run_methods", "trial_types"]
+
+
+def trial_types(exp: ExperimentConfig, trials: int, num_types: int) -> torch.Tensor:
+    """``[trials]`` the trials' true types, uniform over ``num_types``."""
+    generator = torch.Generator().manual_seed(derive_seed(exp.seed, "eval.trial_types"))
+    return torch.randint(0, num_types, (trials,), generator=generator)
+
+
+def check_methods(methods) -> None:
+    """ValueError naming the methods that are neither registered selectors nor down_one."""
+    unknown = [m for m in methods if m != "down_one" and m not in SELECTORS]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; registered: {sorted(SELECTORS)}, down_one")
+
+
+def down_one(exp: ExperimentConfig, spec: TaskSpec, trials: int, episodes: int) -> EvalResult:
+    """The team without the ad hoc agent, all scripted: ``[trials, episodes]`` scored."""
+    base = exp.hfo_config()
+    config = HFOConfig.from_dict({**exp.hfo, "num_offense": base.num_offense - 1}, where="hfo")
+    seed = derive_seed(exp.seed, "eval.down_one")
+    team = ScriptedTeam(config, list(exp.env.teammates), device=exp.device)
+    generator = torch.Generator().manual_seed(seed)
+    types = torch.randint(0, len(exp.env.teammates), (trials,), generator=generator)
+    batch = types.repeat_interleave(episodes).to(exp.device)
+    match = ScriptedMatch(
+        config, team, batch, len(batch), device=exp.device, seed=seed, autoreset=False
+    )
+    while not bool(match.state.done.all()):
+        match.step()
+    scored = (match.state.status == spec.goal_status).reshape(trials, episodes)
+    return EvalResult("down_one", scored.cpu(), types)
+
+
+def _trials_chunk(job: dict) -> EvalResult:
+    """One method over a chunk of trials (runs on a worker)."""
+    exp, library, chunk = job["exp"], job["library"], job["chunk"]
+    selector = make_selector(
+        job["method"],
+        len(library),
+        job["episodes"],
+        seed=derive_seed(exp.seed, "eval.selector", chunk),
+    )
+    return run_trials(
+        env_factory(exp, job["teammates"]),
+        library,
+        selector,
+        job["types"],
+        job["episodes"],
+        seed=derive_seed(exp.seed, "eval.env", chunk),
+        allowed=job["allowed"],
+        spec=job["spec"],
+    )
+
+
+def run_methods(
+    exp: ExperimentConfig,
+    spec: TaskSpec,
+    library: PolicyLibrary,
+    teammates: list,
+    methods,
+    types: torch.Tensor,
+    episodes: int,
+    allowed: torch.Tensor | None = None,
+) -> list[EvalResult]:
+    """Each of ``methods`` (``down_one`` included) over the same trials ``types`` [N]; with W
+    workers each method's trials run as W chunks (chunk c from seeds of its own; one chunk
+    reproduces the single-process run)."""
+    check_methods(methods)
+    slices = chunk_slices(len(types), exp.workers.num_workers)
+    jobs = [
+        {
+            "exp": exp,
+            "spec": spec,
+            "library": library,
+            "teammates": teammates,
+            "method": method,
+            "chunk": c,
+            "types": types[part],
+            "allowed": None if allowed is None else allowed[part],
+            "episodes": episodes,
+        }
+        for method in methods
+        if method != "down_one"
+        for c, part in enumerate(slices)
+    ]
+    started = time.perf_counter()
+    parts: dict[tuple[str, int], EvalResult] = {}
+    with make_pool(exp.workers) as pool:
+        for job, result in pool.run(_trials_chunk, jobs):
+            parts[job["method"], job["chunk"]] = result
+    results = []
+    for method in methods:
+        if method == "down_one":
+            result = down_one(exp, spec, len(types), episodes)
+        else:
+            pieces = [parts[method, c] for c in range(len(slices))]
+            beliefs = [p.beliefs for p in pieces]
+            result = EvalResult(
+                method,
+                torch.cat([p.scored for p in pieces]),
+                torch.cat([p.true_types for p in pieces]),
+                None if beliefs[0] is None else torch.cat(beliefs),
+            )
+        results.append(result)
+        print(f"{method:9s} mean fraction scored {result.fraction.mean():.3f}")
+    print(f"{len(methods)} methods in {time.perf_counter() - started:.0f} s")
+    return results

@@ -1,0 +1,128 @@
+"""The joining layer's bookkeeping: flags are config fields, seeds are named streams, run
+folders record their config and provenance."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+import tomllib
+
+from plastic_torch.app.cli import FLAGS, _experiment, build_parser
+from plastic_torch.app.config import field_type, load_experiment, to_toml
+from plastic_torch.app.run_dir import RunDir
+from plastic_torch.app.seeds import STREAMS, derive_seed
+
+META_FLAGS = {"--help", "--config", "--set"}  # the config itself, not one of its fields
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    (action,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+def test_every_flag_of_every_command_is_a_config_field():
+    commands = _subparsers(build_parser())
+    assert set(commands) == set(FLAGS)
+    for command, sub in commands.items():
+        for action in sub._actions:
+            flags = [f for f in action.option_strings if f.startswith("--")]
+            if not flags or set(flags) & META_FLAGS:
+                continue
+            flag = flags[0]  # --gif (and --no-gif) for a bool
+            path = FLAGS[command].get(flag)
+            assert path is not None, f"plastic {command} {flag} maps to no config field"
+            assert action.dest == path
+            field_type(path)  # KeyError if the field does not exist
+
+
+def _parse(*argv: str):
+    return _experiment(build_parser().parse_args(list(argv)))
+
+
+def test_a_flag_sets_the_same_field_as_set_and_unset_flags_keep_the_config(tmp_path):
+    path = tmp_path / "e.toml"
+    path.write_text("[evaluate]\ntrials = 40\nepisodes = 3\n")
+    by_flag = _parse("evaluate", "--config", str(path), "--trials", "12", "--methods", "a,b")
+    by_set = load_experiment(path, ["evaluate.trials=12", "evaluate.methods=['a', 'b']"])
+    assert by_flag.evaluate == by_set.evaluate
+    assert by_flag.evaluate.episodes == 3  # not given: the file's value, not a CLI default
+    assert _parse("bench", "--num-envs", "256", "1024", "--in-process").bench.num_envs == (
+        256,
+        1024,
+    )
+    assert _parse("capacity", "--capacities", "10,20").capacity.capacities == (10, 20)
+
+
+def test_preset_reaches_every_stage_and_names_the_run():
+    for command in ("collect", "train", "evaluate", "crossplay", "heldout", "reproduce"):
+        exp = _parse(command, "--preset", "full")
+        assert exp.preset == "full" and exp.hfo_config().num_offense == 4
+        assert RunDir.for_experiment(exp).root.name == "full__0"
+
+
+@pytest.mark.parametrize(
+    ("overrides", "needle"),
+    [
+        (["env.teammates='possession'"], r"must be a list of names, e.g. \['possession'\]"),
+        (["collect.episodes='many'"], r"\[collect\]"),
+        (["seed='zero'"], "seed = 'zero' must be a int"),
+        (["evaluate.trials=0"], r"\[evaluate\] trials = 0: must be an integer >= 1"),
+        (["evaluate.episodes=2.5"], r"\[evaluate\] episodes = 2.5"),
+        (["fqi.seed=3"], r"\[fqi\] seed: a table takes its seed from the experiment's top-level"),
+        (["collect.types=['nope']"], r"\[collect\] types \['nope'\] are not in \[env\]"),
+        (["hfo.num_offense=12"], "num_offense"),
+    ],
+)
+def test_bad_values_are_refused_by_name(overrides, needle):
+    with pytest.raises(ValueError, match=needle):
+        load_experiment(None, overrides)
+
+
+def test_seeds_come_from_named_streams_of_the_one_seed():
+    assert derive_seed(0, "collect.env", 3) == 3
+    assert derive_seed(2, "collect.policy", 1, 0) != derive_seed(2, "collect.policy", 0, 0)
+    assert derive_seed(5, "eval.env", 1) != derive_seed(6, "eval.env", 1)
+    with pytest.raises(ValueError, match="unknown seed stream"):
+        derive_seed(0, "eval.nope")
+    with pytest.raises(ValueError, match="takes 1 key"):
+        derive_seed(0, "eval.env")
+    exp = load_experiment(None, ["seed=4"])
+    assert (exp.collect.seed, exp.fqi.seed, exp.q.seed, exp.model.seed) == (4, 4, 4, 4)
+    # every stream is derived from the seed: two experiments' streams differ
+    for stream, formula in STREAMS.items():
+        keys = [1] * (formula.__code__.co_argcount - 1)
+        assert derive_seed(1, stream, *keys) != derive_seed(2, stream, *keys), stream
+
+
+def test_config_toml_reads_back_as_the_same_config(tmp_path):
+    exp = load_experiment(
+        None, ["seed=3", "name='x'", "evaluate.trials=9", "env.teammates=['soloist']"]
+    )
+    text = to_toml(exp)
+    tomllib.loads(text)  # valid TOML
+    path = tmp_path / "config.toml"
+    path.write_text(text)
+    again = load_experiment(path)
+    assert again.to_dict() == exp.to_dict()
+
+
+def test_a_stage_records_its_config_and_provenance(tmp_path):
+    exp = load_experiment(None, ["name='p'"])
+    run = RunDir(tmp_path / "p__0")
+    with run.stage(exp, "train", "v9") as record:
+        assert (run.root / "config.toml").exists()
+        assert not json.loads((run.root / "provenance.json").read_text())["stages"]["train"][
+            "finished"
+        ]
+    saved = json.loads((run.root / "provenance.json").read_text())["stages"]["train"]
+    assert saved == record and saved["finished"] is True
+    assert saved["env_version"] == "v9" and saved["packages"]["torch"]
+    for key in ("git_describe", "git_dirty", "command", "device", "torch_threads", "machine"):
+        assert key in saved
+    assert saved["wall_s"] >= 0 and saved["peak_memory_mb"] > 0
+    with pytest.raises(RuntimeError), run.stage(exp, "evaluate", "v9"):
+        raise RuntimeError("boom")
+    stages = json.loads((run.root / "provenance.json").read_text())["stages"]
+    assert stages["evaluate"]["finished"] is False and stages["train"]["finished"] is True
