@@ -21,6 +21,7 @@ after the quota are played out and dropped.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import time
@@ -33,13 +34,18 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
+from plastic_torch.configs import differences
+
 __all__ = [
     "CollectConfig",
     "collect_type",
     "load_transitions",
     "missing_shards",
+    "num_shards",
     "play_shard",
+    "shard_damage",
     "transitions_from_frames",
+    "unfinished_shards",
     "write_shard",
 ]
 
@@ -166,17 +172,75 @@ def shard_episodes(config: CollectConfig, k: int) -> int:
     return min(config.shard_episodes, config.episodes - k * config.shard_episodes)
 
 
+def num_shards(config: CollectConfig) -> int:
+    """Shards of a full collection."""
+    return -(-config.episodes // config.shard_episodes)
+
+
 def missing_shards(
-    folder: str | Path, config: CollectConfig, env_version: str | None = None
+    folder: str | Path,
+    config: CollectConfig,
+    env_version: str | None = None,
+    inputs: dict | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> list[tuple[int, int]]:
-    """``(k, episodes)`` of the shards of ``folder`` not yet written (ValueError when the folder
-    holds data collected with other settings, or, given ``env_version``, by another version of
-    the environment)."""
+    """``(k, episodes)`` of the shards of ``folder`` not yet written, or written and damaged
+    since (those are collected again; ``log`` says why).
+
+    Raises:
+        ValueError: the folder holds data collected with other settings, or (given
+            ``env_version`` / ``inputs``) by another version of the environment or from other
+            inputs (the differing fields named).
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    done = _read_progress(folder, config, env_version)["shards"]
-    n_shards = -(-config.episodes // config.shard_episodes)
-    return [(k, shard_episodes(config, k)) for k in range(n_shards) if _name(k) not in done]
+    done = _read_progress(folder, config, env_version, inputs)["shards"]
+    out = []
+    for k in range(num_shards(config)):
+        name = _name(k)
+        damage = shard_damage(folder, name, done[name]) if name in done else None
+        if damage and log is not None:
+            log(f"{folder / name} is damaged ({damage}): collecting it again")
+        if name not in done or damage:
+            out.append((k, shard_episodes(config, k)))
+    return out
+
+
+def shard_damage(folder: Path, name: str, record: dict) -> str | None:
+    """What is wrong with a finished shard's files (None: intact): its folder, ``meta.json``
+    or a tensor file missing, a file whose size is not its tensor's, or a row count other than
+    the one recorded when it was written. Checked without opening the memory maps (which would
+    grow a truncated file back)."""
+    shard = folder / name
+    try:
+        meta = json.loads((shard / "meta.json").read_text())
+    except (OSError, ValueError) as err:
+        return f"no readable meta.json ({type(err).__name__})"
+    for key, info in meta.items():
+        if not isinstance(info, dict) or "shape" not in info:
+            continue
+        path = shard / f"{key}.memmap"
+        itemsize = torch.empty((), dtype=getattr(torch, info["dtype"].split(".")[-1])).itemsize
+        expected = math.prod(info["shape"]) * itemsize
+        if not path.exists():
+            return f"{path.name} is missing"
+        if path.stat().st_size != expected:
+            return f"{path.name} has {path.stat().st_size} bytes, its tensor {expected}"
+        if info["shape"] and info["shape"][0] != record.get("transitions", info["shape"][0]):
+            return f"{key} has {info['shape'][0]} rows, {record['transitions']} were written"
+    return None
+
+
+def unfinished_shards(folder: str | Path, config: CollectConfig) -> list[int]:
+    """Shards of a full collection not (or not intactly) in ``folder``."""
+    folder = Path(folder)
+    path = folder / "progress.json"
+    done = json.loads(path.read_text())["shards"] if path.exists() else {}
+    return [
+        k
+        for k in range(num_shards(config))
+        if _name(k) not in done or shard_damage(folder, _name(k), done[_name(k)])
+    ]
 
 
 def play_shard(
@@ -201,10 +265,12 @@ def write_shard(
     data: TensorDict,
     seconds: float = 0.0,
     env_version: str | None = None,
+    inputs: dict | None = None,
 ) -> None:
     """Shard ``k`` into ``folder`` atomically (a temporary folder renamed), then progress.json."""
     folder = Path(folder)
-    progress = _read_progress(folder, config, env_version)  # refuses other settings first
+    folder.mkdir(parents=True, exist_ok=True)
+    progress = _read_progress(folder, config, env_version, inputs)  # refuses other settings
     name = _name(k)
     tmp = folder / f".{name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -224,15 +290,21 @@ def _name(k: int) -> str:
     return f"shard_{k:05d}"
 
 
-def _read_progress(folder: Path, config: CollectConfig, env_version: str | None = None) -> dict:
+def _read_progress(
+    folder: Path,
+    config: CollectConfig,
+    env_version: str | None = None,
+    inputs: dict | None = None,
+) -> dict:
     path = folder / "progress.json"
     wanted = asdict(config)
     if not path.exists():
-        progress = {"config": wanted, "env_version": env_version, "shards": {}}
+        progress = {"config": wanted, "env_version": env_version, "inputs": inputs, "shards": {}}
         _write_json(path, progress)
         return progress
     progress = json.loads(path.read_text())
     check_env_version(folder, progress, env_version)
+    check_inputs(folder, progress.get("inputs"), inputs)
     fixed = ("episodes", "shard_episodes", "seed")
     changed = [k for k in fixed if progress["config"].get(k) != wanted[k]]
     if changed:
@@ -263,17 +335,56 @@ def check_env_version(folder: Path, progress: dict, env_version: str | None) -> 
         )
 
 
-def load_transitions(folder: str | Path, env_version: str | None = None) -> TensorDict:
-    """All finished shards of one type's folder, concatenated (in memory); given
-    ``env_version``, refused when another version of the environment collected them."""
+def check_inputs(folder: Path, recorded: dict | None, inputs: dict | None) -> None:
+    """Refuse data made from other inputs (``inputs`` None: no check), naming what differs."""
+    if inputs is None:
+        return
+    changed = differences(recorded or {}, inputs)
+    if changed:
+        raise ValueError(
+            f"{folder} holds data made from other settings ({'; '.join(changed)}); use another "
+            "experiment name (--set name=...) or the same settings"
+        )
+
+
+def load_transitions(
+    folder: str | Path,
+    env_version: str | None = None,
+    inputs: dict | None = None,
+    require: CollectConfig | None = None,
+) -> TensorDict:
+    """All finished shards of one type's folder, concatenated (in memory).
+
+    Args:
+        env_version, inputs: refuse data collected by another version of the environment, or
+            from other inputs (None: not checked).
+        require: refuse a collection that has not finished all of this config's shards.
+
+    Raises:
+        ValueError: the above, or a damaged shard (named, with what is wrong; ``collect``
+            collects it again).
+    """
     folder = Path(folder)
     path = folder / "progress.json"
     if not path.exists():
         raise FileNotFoundError(f"no collected data in {folder} (no progress.json)")
     progress = json.loads(path.read_text())
     check_env_version(folder, progress, env_version)
+    check_inputs(folder, progress.get("inputs"), inputs)
     shards = progress["shards"]
     if not shards:
         raise ValueError(f"{folder} has no finished shard yet")
+    damaged = {n: d for n in sorted(shards) if (d := shard_damage(folder, n, shards[n]))}
+    if damaged:
+        what = "; ".join(f"{n}: {d}" for n, d in damaged.items())
+        raise ValueError(f"{folder} has damaged shards ({what}); run collect again to redo them")
+    if require is not None:
+        missing = [k for k in range(num_shards(require)) if _name(k) not in shards]
+        if missing:
+            raise ValueError(
+                f"{folder} is an unfinished collection: {len(shards)} of "
+                f"{num_shards(require)} shards (missing {missing}); finish it with collect, or "
+                "set train.allow_partial = true to train on what is there"
+            )
     parts = [TensorDict.load_memmap(str(folder / name)) for name in sorted(shards)]
     return torch.cat([p.to_tensordict() for p in parts])

@@ -25,6 +25,7 @@ from torchrl.envs import EnvBase
 
 from plastic_torch.contract import TaskSpec
 from plastic_torch.evaluate import run_trials
+from plastic_torch.files import atomic_save_figure, atomic_write_text
 from plastic_torch.markdown import markdown_table
 from plastic_torch.selectors import FixedSelector
 
@@ -149,8 +150,8 @@ def write_cross_play(result: CrossPlayResult, out: str | Path, meta: dict) -> di
         "table": out / "crossplay.md",
         "heatmap": out / "crossplay.png",
     }
-    paths["json"].write_text(json.dumps({"meta": meta, **result.to_dict()}, indent=1))
-    paths["table"].write_text(_table(result, meta))
+    atomic_write_text(paths["json"], json.dumps({"meta": meta, **result.to_dict()}, indent=1))
+    atomic_write_text(paths["table"], _table(result, meta))
     _heatmap(result, paths["heatmap"])
     return paths
 
@@ -218,4 +219,4 @@ def _heatmap(result: CrossPlayResult, path: Path) -> None:
     fig.colorbar(image, ax=ax, label="fraction scored")
     ax.set_title(f"cross-play, {int(result.episodes[0, 0])} episodes per cell")
     fig.tight_layout()
-    fig.savefig(path)
+    atomic_save_figure(fig, path)

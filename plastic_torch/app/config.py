@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from envs.hfo.behaviors import STYLES
+from envs.hfo.behaviors import STYLES, resolve_teammate
 from envs.hfo.params import HFOConfig, load_toml
 from plastic_torch.app.overrides import apply_overrides, set_path
 from plastic_torch.app.seeds import derive_seed
@@ -125,6 +125,8 @@ class TrainSettings:
     combined_per_type: int | None = 200_000
     """Transitions per type in the combined policy's data (None: all; the paper used all, which
     at 100,000 episodes x 7 types exceeds 8 GB here)."""
+    allow_partial: bool = False
+    """Train on an unfinished collection (default: refused, naming the missing shards)."""
 
 
 @dataclass(frozen=True)
@@ -416,6 +418,11 @@ def load_experiment(
         hfo=hfo,
         **tables,
     )
+    for name in exp.env.teammates:  # a type that does not resolve stops here, before any work
+        try:
+            resolve_teammate(name)
+        except (KeyError, ValueError, ImportError, AttributeError, TypeError) as err:
+            raise ValueError(f"[env] teammates: {name!r} is not a teammate type ({err})") from None
     unknown_types = sorted(set(exp.collect.types or ()) - set(exp.env.teammates))
     if unknown_types:
         raise ValueError(

@@ -11,6 +11,7 @@ memory). Every results file a stage writes carries its stage's provenance record
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 import platform
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from plastic_torch.app.config import ExperimentConfig, to_toml
+from plastic_torch.files import atomic_write_text
 
 __all__ = ["RUNS", "RunDir", "provenance"]
 
@@ -121,11 +123,37 @@ class RunDir:
 
     @contextlib.contextmanager
     def stage(self, exp: ExperimentConfig, stage: str, env_version: str) -> Iterator[dict]:
-        """Record a stage: ``config.toml`` and its ``provenance.json`` entry at the start, then
-        its wall time, peak memory and whether it finished at the end (also on an error). Yields
-        the record, which results files embed."""
+        """Run a stage in this folder, alone: a lock that a second process asking for the folder
+        is refused (naming the holder), ``config.toml`` and the stage's ``provenance.json``
+        entry at the start, then its wall time, peak memory and whether it finished at the end
+        (also on an error). Yields the record, which results files embed."""
+        with self._lock():
+            yield from self._recorded(exp, stage, env_version)
+
+    @contextlib.contextmanager
+    def _lock(self) -> Iterator[None]:
         self.root.mkdir(parents=True, exist_ok=True)
-        _atomic_write(self.root / "config.toml", to_toml(exp))
+        with open(self.root / ".lock", "a+") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.seek(0)
+                holder = handle.read().strip() or "another process"
+                raise ValueError(
+                    f"{self.root} is in use by {holder}; wait for it, or use another experiment "
+                    "name (--set name=...)"
+                ) from None
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"plastic (pid {os.getpid()})\n")
+            handle.flush()
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def _recorded(self, exp: ExperimentConfig, stage: str, env_version: str) -> Iterator[dict]:
+        atomic_write_text(self.root / "config.toml", to_toml(exp))
         record = provenance(exp, stage, env_version)
         self.records[stage] = record
         started = time.perf_counter()
@@ -146,10 +174,4 @@ class RunDir:
             with contextlib.suppress(ValueError):
                 stages = json.loads(path.read_text()).get("stages", {})
         stages[stage] = record
-        _atomic_write(path, json.dumps({"stages": stages}, indent=1) + "\n")
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+        atomic_write_text(path, json.dumps({"stages": stages}, indent=1) + "\n")

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
 from plastic_torch.evaluate import EvalResult, two_proportion_test
+from plastic_torch.files import atomic_save_figure, atomic_write_text
 from plastic_torch.markdown import markdown_table
 
 __all__ = ["PAPER", "write_report"]
@@ -50,10 +52,10 @@ def write_report(
                     "trials": r.scored.shape[0],
                 }
             )
-    with open(out / "results.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    csv_text = io.StringIO(newline="")
+    writer = csv.DictWriter(csv_text, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
     tests = {}
     if "plastic" in by_name:
         p = by_name["plastic"]
@@ -76,11 +78,13 @@ def write_report(
         "fraction": {r.method: r.fraction.tolist() for r in results},
         "stderr": {r.method: r.stderr.tolist() for r in results},
     }
-    (out / "results.json").write_text(json.dumps(summary, indent=1))
-    (out / "table.md").write_text(_table(results, tests, preset, meta))
+    # every file whole or not at all (earlier results stay until replaced)
+    atomic_write_text(out / "results.csv", csv_text.getvalue())
+    atomic_write_text(out / "results.json", json.dumps(summary, indent=1))
+    atomic_write_text(out / "table.md", _table(results, tests, preset, meta))
     _figure(results, out / "fraction_scored.png", preset, meta)
     if "plastic" in by_name and by_name["plastic"].beliefs is not None:
-        _beliefs(by_name["plastic"], out / "beliefs.png")
+        _beliefs(by_name["plastic"], out / "beliefs.png", meta.get("types"))
     return out
 
 
@@ -144,6 +148,7 @@ def _figure(results, path: Path, preset: str | None, meta: dict) -> None:
         )
     ax.set_xlabel("Episode")
     ax.set_ylabel("Fraction scored")
+    ax.xaxis.get_major_locator().set_params(integer=True)
     if preset is None:
         ax.set_title(f"{_title(preset, meta)}, {meta.get('experiment', '')}")
     else:
@@ -151,21 +156,34 @@ def _figure(results, path: Path, preset: str | None, meta: dict) -> None:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
+    atomic_save_figure(fig, path)
 
 
-def _beliefs(result: EvalResult, path: Path, trials: int = 4) -> None:
+def _beliefs(result: EvalResult, path: Path, names: list[str] | None, trials: int = 4) -> None:
+    """PLASTIC's belief in each library entry after each episode, for the first trials (the
+    true type's line thicker)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8, 2.5 * ((trials + 1) // 2)), dpi=100)
+    trials = min(trials, result.beliefs.shape[0])
+    entries = result.beliefs.shape[2]
+    names = list(names) if names else [f"entry {e}" for e in range(entries)]
+    rows = (trials + 1) // 2
+    fig = Figure(figsize=(9, 2.6 * rows + 0.6), dpi=100)
+    lines = []
     for i in range(trials):
-        ax = fig.add_subplot((trials + 1) // 2, 2, i + 1)
+        ax = fig.add_subplot(rows, 2, i + 1)
         b = result.beliefs[i]  # [episodes, E]
-        for e in range(b.shape[1]):
-            ax.plot(
-                range(1, b.shape[0] + 1), b[:, e].tolist(), lw=2 if e == result.true_types[i] else 1
-            )
-        ax.set_title(f"trial {i}: true type {int(result.true_types[i])}", fontsize=9)
+        true = int(result.true_types[i])
+        x = range(1, b.shape[0] + 1)
+        lines = [
+            ax.plot(list(x), b[:, e].tolist(), lw=2.5 if e == true else 1)[0]
+            for e in range(entries)
+        ]
+        ax.set_title(f"trial {i}: true type {names[true]}", fontsize=9)
         ax.set_ylim(0, 1)
-    fig.tight_layout()
-    fig.savefig(path)
+        ax.set_xlabel("episode")
+        ax.set_ylabel("belief")
+        ax.xaxis.get_major_locator().set_params(integer=True)
+    fig.legend(lines, names, loc="lower center", ncol=min(entries, 7), fontsize=8)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    atomic_save_figure(fig, path)

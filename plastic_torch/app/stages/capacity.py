@@ -9,6 +9,7 @@ from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.stages.train import load_datasets
 from plastic_torch.app.task import task_spec
+from plastic_torch.files import atomic_write_text, check_writable
 from plastic_torch.markdown import markdown_table
 from plastic_torch.model_study import capacity_study
 
@@ -20,22 +21,21 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     folder; returns the table's path."""
     spec = task_spec(exp)
     settings = exp.capacity
+    out = check_writable(run_dir.results(exp.evaluate.results))
     with run_dir.stage(exp, "capacity", spec.env_version) as record:
-        datasets = dict(
-            zip(exp.env.teammates, load_datasets(exp, run_dir, spec.env_version), strict=True)
-        )
+        datasets = dict(zip(exp.env.teammates, load_datasets(exp, run_dir, spec), strict=True))
         records = capacity_study(
             datasets, list(settings.capacities), exp.model, spec, settings.test_episodes
         )
-    out = run_dir.results(exp.evaluate.results)
-    out.mkdir(parents=True, exist_ok=True)
     meta = {
         "experiment": exp.name,
         "test_episodes_per_type": settings.test_episodes,
         "model": exp.model.to_dict(),
         "provenance": record,
     }
-    (out / "capacity.json").write_text(json.dumps({"meta": meta, "records": records}, indent=1))
+    atomic_write_text(
+        out / "capacity.json", json.dumps({"meta": meta, "records": records}, indent=1)
+    )
     header = [
         "capacity",
         f"query ms ({records[0]['queries']} states)",
@@ -51,6 +51,6 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         f"{title} per type)\n\n{table}\n"
         f"Chance: {records[0]['chance']} (uniform over {len(datasets)} types).\n"
     )
-    (out / "capacity.md").write_text(text)
+    atomic_write_text(out / "capacity.md", text)
     print(f"table: {out / 'capacity.md'}")
     return out / "capacity.md"

@@ -15,6 +15,7 @@ from plastic_torch.app.seeds import derive_seed
 from plastic_torch.app.task import env_factory, load_library, task_spec
 from plastic_torch.contract import TaskSpec
 from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
+from plastic_torch.files import check_writable
 from plastic_torch.library import PolicyLibrary
 from plastic_torch.q_function import masked_max
 from plastic_torch.workers import chunk_slices, make_pool
@@ -60,6 +61,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     episodes = exp.crossplay.episodes
     if episodes < 1:
         raise ValueError(f"crossplay.episodes = {episodes}: must be >= 1 to play a cross-play")
+    out = check_writable(run_dir.results(exp.evaluate.results))
     with run_dir.stage(exp, "crossplay", spec.env_version) as record:
         library = load_library(exp, run_dir.library(), spec)
         started = time.perf_counter()
@@ -80,7 +82,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             torch.cat([p.episodes for p in parts]),
         )
     meta = {"seed": exp.seed, "experiment": exp.name, "episodes": episodes, "provenance": record}
-    paths = write_cross_play(result, run_dir.results(exp.evaluate.results), meta)
+    paths = write_cross_play(result, out, meta)
     wins = result.diagonal_wins()
     print(
         f"cross-play in {time.perf_counter() - started:.0f} s: own policy best in "

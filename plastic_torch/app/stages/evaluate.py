@@ -9,6 +9,7 @@ from plastic_torch.app.reports.evaluation import write_report
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.stages.methods import check_methods, run_methods, trial_types
 from plastic_torch.app.task import load_library, task_spec
+from plastic_torch.files import check_writable
 
 __all__ = ["eval_meta", "run"]
 
@@ -32,6 +33,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     spec = task_spec(exp)
     settings = exp.evaluate
     check_methods(settings.methods)
+    out = check_writable(run_dir.results(settings.results))  # before the work, not after
     with run_dir.stage(exp, "evaluate", spec.env_version) as record:
         library = load_library(exp, run_dir.library(), spec)
         types = trial_types(exp, settings.trials, len(library))
@@ -39,8 +41,8 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             exp, spec, library, library.names, settings.methods, types, settings.episodes
         )
     # written once the stage's record is complete (wall time, peak memory)
-    meta = eval_meta(exp, run_dir, record)
-    out = write_report(results, run_dir.results(settings.results), exp.preset, meta)
+    meta = eval_meta(exp, run_dir, record, types=library.names)
+    write_report(results, out, exp.preset, meta)
     print(
         f"table:   {out / 'table.md'}\nfigure:  {out / 'fraction_scored.png'}\n"
         f"results: {out / 'results.json'}, {out / 'results.csv'}"

@@ -25,6 +25,7 @@ from plastic_torch.app.stages.train import combined_subsets, load_datasets
 from plastic_torch.app.task import env_factory, library_meta, load_library, task_spec
 from plastic_torch.contract import TaskSpec
 from plastic_torch.evaluate import run_trials
+from plastic_torch.files import check_writable
 from plastic_torch.library import LibraryEntry, PolicyLibrary
 from plastic_torch.selectors import FixedSelector
 from plastic_torch.train import fit_policy
@@ -41,7 +42,7 @@ def leave_one_out_combined(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpe
     folder = run_dir.library("library_loo")
     if (folder / "manifest.json").exists():
         return load_library(exp, folder, spec)
-    subsets = combined_subsets(exp, load_datasets(exp, run_dir, spec.env_version))
+    subsets = combined_subsets(exp, load_datasets(exp, run_dir, spec))
     entries = []
     for k, left_out in enumerate(exp.env.teammates):
         started = time.perf_counter()
@@ -58,7 +59,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     """Both held-out evaluations -> ``heldout_{sampled,leave_one_out}/`` in the results folder."""
     spec = task_spec(exp)
     trials, episodes = exp.evaluate.trials, exp.evaluate.episodes
-    root = run_dir.results(exp.evaluate.results)
+    root = check_writable(run_dir.results(exp.evaluate.results))
     with run_dir.stage(exp, "heldout", spec.env_version) as record:
         library = load_library(exp, run_dir.library(), spec)
         generator = torch.Generator().manual_seed(derive_seed(exp.seed, "heldout.styles"))

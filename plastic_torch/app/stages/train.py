@@ -11,17 +11,26 @@ from tensordict import TensorDict
 from plastic_torch.app.config import ExperimentConfig, to_toml
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import derive_seed
-from plastic_torch.app.task import library_meta, task_spec
+from plastic_torch.app.task import data_inputs, library_meta, task_spec
 from plastic_torch.collect import load_transitions
+from plastic_torch.contract import TaskSpec
 from plastic_torch.library import LibraryEntry, PolicyLibrary
 from plastic_torch.train import fit_policy, fit_teammate_model
 
 __all__ = ["combined_subsets", "load_datasets", "run"]
 
 
-def load_datasets(exp: ExperimentConfig, run_dir: RunDir, version: str) -> list[TensorDict]:
-    """Every type's collected transitions, in ``[env] teammates`` order."""
-    return [load_transitions(run_dir.data / t, version) for t in exp.env.teammates]
+def load_datasets(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec) -> list[TensorDict]:
+    """Every type's collected transitions, in ``[env] teammates`` order: refused when a type's
+    collection is unfinished (unless ``[train] allow_partial``), damaged, or made by another
+    env version or from other inputs."""
+    require = None if exp.train.allow_partial else exp.collect
+    return [
+        load_transitions(
+            run_dir.data / t, spec.env_version, data_inputs(exp, spec, t), require=require
+        )
+        for t in exp.env.teammates
+    ]
 
 
 def combined_subsets(exp: ExperimentConfig, datasets: list[TensorDict]) -> list[TensorDict]:
@@ -44,9 +53,9 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
 
     spec = task_spec(exp)
     with run_dir.stage(exp, "train", spec.env_version):
+        entries, datasets = [], load_datasets(exp, run_dir, spec)  # refused before any writing
         writer = SummaryWriter(str(run_dir.tensorboard("train")))
         writer.add_text("config", "```toml\n" + to_toml(exp) + "```")
-        entries, datasets = [], load_datasets(exp, run_dir, spec.env_version)
         for teammate, data in zip(exp.env.teammates, datasets):
             started = time.perf_counter()
             q, history = fit_policy(data, exp.q, exp.fqi, spec.num_actions, writer=writer)
