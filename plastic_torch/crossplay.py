@@ -101,6 +101,7 @@ def cross_play(
     seed: int = 0,
     *,
     spec: TaskSpec,
+    progress: Callable[[int], None] | None = None,
 ) -> CrossPlayResult:
     """Every actor with every teammate type, ``episodes`` episodes per cell, all cells in one
     batch: ``slots`` slots per cell (or the largest divisor of ``episodes`` below it, so that the
@@ -111,6 +112,7 @@ def cross_play(
         actors: row name -> actor.
         columns: the environment's teammate types, in its order.
         spec: the task's facts (its goal status).
+        progress: called with the number of episodes that just ended.
     """
     if episodes < 1 or slots < 1:
         raise ValueError(f"episodes = {episodes}, slots = {slots}: both must be >= 1")
@@ -133,7 +135,15 @@ def cross_play(
 
     selector = FixedSelector(row_of, per_slot, num_entries=r)
     result = run_trials(
-        make_env, None, selector, column_of, per_slot, seed=seed, act=act, spec=spec
+        make_env,
+        None,
+        selector,
+        column_of,
+        per_slot,
+        seed=seed,
+        act=act,
+        spec=spec,
+        progress=progress,
     )
     scored = result.scored.reshape(r, c, slots * per_slot)  # [R, C, episodes per cell]
     played = torch.full((r, c), slots * per_slot)

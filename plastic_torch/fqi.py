@@ -224,6 +224,7 @@ def fitted_q_iteration(
     writer: SummaryWriter | None = None,
     probe_states: Tensor | None = None,
     probe_legal: Tensor | None = None,
+    tag: str = "fqi",
 ) -> tuple[QFunction, list[dict]]:
     """Runs Fitted Q Iteration on stored transitions.
 
@@ -231,11 +232,12 @@ def fitted_q_iteration(
         data: the samples (validated here).
         q: a Q function to continue from, or a QConfig to build a fresh one (sized from data).
         config: FQI settings (defaults when None).
-        writer: optional tensorboard writer; per iteration it gets ``fqi/bellman_residual``,
-            ``fqi/mean_q``, ``fqi/probe_value`` and ``fqi/fit_loss``.
+        writer: optional tensorboard writer; per iteration it gets ``<tag>/bellman_residual``,
+            ``<tag>/mean_q``, ``<tag>/probe_value`` and ``<tag>/fit_loss``.
         probe_states: fixed states [P, F] whose mean greedy value is tracked; by default
             ``config.probe_size`` non-terminal next states drawn from the data with the seed.
         probe_legal: legal actions [P, A] at the probe states (default: all legal).
+        tag: the scalars' group in ``writer`` (one per fit, e.g. ``fqi/<type>``).
 
     Returns:
         The fitted Q (on ``config.device``) and one dict per iteration with ``iteration``,
@@ -316,5 +318,5 @@ def fitted_q_iteration(
         bar.set_postfix(residual=f"{record['bellman_residual']:.4g}")
         if writer is not None:
             for key in ("bellman_residual", "mean_q", "probe_value", "fit_loss"):
-                writer.add_scalar(f"fqi/{key}", record[key], it)
+                writer.add_scalar(f"{tag}/{key}", record[key], it)
     return q, history

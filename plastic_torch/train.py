@@ -25,8 +25,9 @@ def fit_policy(
     fqi_config: FQIConfig,
     num_actions: int,
     writer: SummaryWriter | None = None,
+    tag: str = "fqi",
 ) -> tuple[QFunction, list[dict]]:
-    """FQI on one type's (or all types') transitions."""
+    """FQI on one type's (or all types') transitions; ``tag`` groups its tensorboard scalars."""
     transitions = Transitions(
         state=data["observation"].float(),
         action=data["action"].long(),
@@ -37,7 +38,7 @@ def fit_policy(
         legal_next=data["legal_next"].bool(),
     )
     q = q_config.build(transitions.state.shape[1], num_actions)
-    return fitted_q_iteration(transitions, q, fqi_config, writer=writer)
+    return fitted_q_iteration(transitions, q, fqi_config, writer=writer, tag=tag)
 
 
 def fit_teammate_model(

@@ -7,11 +7,13 @@ import io
 import json
 from pathlib import Path
 
+import torch
+
 from plastic_torch.evaluate import EvalResult, two_proportion_test
 from plastic_torch.files import atomic_save_figure, atomic_write_text
 from plastic_torch.markdown import markdown_table
 
-__all__ = ["PAPER", "write_report"]
+__all__ = ["PAPER", "log_evaluation", "write_report"]
 
 #: The paper's numbers (Barrett & Stone 2015, §6), to set beside ours.
 PAPER = {
@@ -86,6 +88,22 @@ def write_report(
     if "plastic" in by_name and by_name["plastic"].beliefs is not None:
         _beliefs(by_name["plastic"], out / "beliefs.png", meta.get("types"))
     return out
+
+
+def log_evaluation(folder: str | Path, results: list[EvalResult]) -> None:
+    """Tensorboard curves in ``folder``: ``eval/<method>`` (the fraction of trials that scored)
+    and, for PLASTIC, ``plastic/belief_true`` (its mean belief in the true type), by episode."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(folder))
+    for r in results:
+        for e, value in enumerate(r.fraction.tolist()):
+            writer.add_scalar(f"eval/{r.method}", value, e + 1)
+        if r.method == "plastic" and r.beliefs is not None:
+            true = r.beliefs[torch.arange(len(r.true_types)), :, r.true_types]  # [N, episodes]
+            for e, value in enumerate(true.mean(dim=0).tolist()):
+                writer.add_scalar("plastic/belief_true", value, e + 1)
+    writer.close()
 
 
 def _title(preset: str | None, meta: dict) -> str:

@@ -7,12 +7,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+from tqdm import tqdm
 
 from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
 from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import derive_seed
-from plastic_torch.app.task import env_factory, load_library, task_spec
+from plastic_torch.app.stages.cache import PieceCache
+from plastic_torch.app.task import env_factory, library_inputs, load_library, task_spec
 from plastic_torch.contract import TaskSpec
 from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
 from plastic_torch.files import check_writable
@@ -51,6 +53,7 @@ def _rows(job: dict) -> CrossPlayResult:
         episodes=job["episodes"],
         seed=derive_seed(exp.seed, "crossplay.env", job["chunk"]),
         spec=spec,
+        progress=job.get("progress"),
     )
 
 
@@ -72,8 +75,26 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             | {"episodes": episodes}
             for c, part in enumerate(slices)
         ]
-        with make_pool(exp.workers) as pool:
-            parts = {job["chunk"]: part for job, part in pool.run(_rows, jobs)}
+        cache = PieceCache(out / ".pieces" / "crossplay")
+        key = {"experiment": exp.name, "library": library_inputs(exp, spec), "seed": exp.seed}
+        keys = {j["chunk"]: {**key, "rows": j["rows"], "episodes": episodes} for j in jobs}
+        parts = {c: found for c in keys if (found := cache.get(f"rows__{c}", keys[c])) is not None}
+        todo = [job for job in jobs if job["chunk"] not in parts]
+        if parts:
+            print(f"{len(parts)} of {len(jobs)} chunks of rows reused ({cache.folder})")
+        local = exp.workers.backend == "local"
+        total = sum(len(j["rows"]) for j in todo) * len(library) * episodes if local else len(todo)
+        with (
+            make_pool(exp.workers) as pool,
+            tqdm(total=total, unit="ep" if local else "chunk", disable=None, mininterval=5) as bar,
+        ):
+            for job in todo:
+                job["progress"] = bar.update if local else None
+            for job, part in pool.run(_rows, todo):
+                parts[job["chunk"]] = part
+                cache.put(f"rows__{job['chunk']}", keys[job["chunk"]], part)
+                if not local:
+                    bar.update(1)
         parts = [parts[c] for c in range(len(slices))]
         result = CrossPlayResult(
             rows,

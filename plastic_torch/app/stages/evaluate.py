@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from plastic_torch.app.config import ExperimentConfig
-from plastic_torch.app.reports.evaluation import write_report
+from plastic_torch.app.reports.evaluation import log_evaluation, write_report
 from plastic_torch.app.run_dir import RunDir
+from plastic_torch.app.stages.cache import PieceCache
 from plastic_torch.app.stages.methods import check_methods, run_methods, trial_types
-from plastic_torch.app.task import load_library, task_spec
+from plastic_torch.app.task import library_inputs, load_library, task_spec
 from plastic_torch.files import check_writable
 
 __all__ = ["eval_meta", "run"]
@@ -37,9 +38,20 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     with run_dir.stage(exp, "evaluate", spec.env_version) as record:
         library = load_library(exp, run_dir.library(), spec)
         types = trial_types(exp, settings.trials, len(library))
+        cache = PieceCache(out / ".pieces" / "evaluate")
+        key = {"experiment": exp.name, "library": library_inputs(exp, spec)}
         results = run_methods(
-            exp, spec, library, library.names, settings.methods, types, settings.episodes
+            exp,
+            spec,
+            library,
+            library.names,
+            settings.methods,
+            types,
+            settings.episodes,
+            cache=cache,
+            key=key,
         )
+        log_evaluation(run_dir.tensorboard("evaluate"), results)
     # written once the stage's record is complete (wall time, peak memory)
     meta = eval_meta(exp, run_dir, record, types=library.names)
     write_report(results, out, exp.preset, meta)

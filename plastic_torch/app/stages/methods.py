@@ -5,11 +5,13 @@ from __future__ import annotations
 import time
 
 import torch
+from tqdm import tqdm
 
 from envs.hfo.behaviors import ScriptedMatch, ScriptedTeam
 from envs.hfo.params import HFOConfig
 from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.seeds import derive_seed
+from plastic_torch.app.stages.cache import PieceCache
 from plastic_torch.app.task import env_factory
 from plastic_torch.contract import TaskSpec
 from plastic_torch.evaluate import EvalResult, run_trials
@@ -54,6 +56,7 @@ def down_one(exp: ExperimentConfig, spec: TaskSpec, trials: int, episodes: int) 
 def _trials_chunk(job: dict) -> EvalResult:
     """One method over a chunk of trials (runs on a worker)."""
     exp, library, chunk = job["exp"], job["library"], job["chunk"]
+    progress = job.get("progress")
     selector = make_selector(
         job["method"],
         len(library),
@@ -69,6 +72,7 @@ def _trials_chunk(job: dict) -> EvalResult:
         seed=derive_seed(exp.seed, "eval.env", chunk),
         allowed=job["allowed"],
         spec=job["spec"],
+        progress=progress,
     )
 
 
@@ -81,10 +85,13 @@ def run_methods(
     types: torch.Tensor,
     episodes: int,
     allowed: torch.Tensor | None = None,
+    cache: PieceCache | None = None,
+    key: dict | None = None,
 ) -> list[EvalResult]:
     """Each of ``methods`` (``down_one`` included) over the same trials ``types`` [N]; with W
     workers each method's trials run as W chunks (chunk c from seeds of its own; one chunk
-    reproduces the single-process run)."""
+    reproduces the single-process run). Given a ``cache``, each finished chunk is kept with
+    ``key`` (what else the results depend on) and a later call reuses it."""
     check_methods(methods)
     slices = chunk_slices(len(types), exp.workers.num_workers)
     jobs = [
@@ -105,9 +112,53 @@ def run_methods(
     ]
     started = time.perf_counter()
     parts: dict[tuple[str, int], EvalResult] = {}
-    with make_pool(exp.workers) as pool:
-        for job, result in pool.run(_trials_chunk, jobs):
+    piece_keys = {}
+    for job in jobs:
+        piece_keys[job["method"], job["chunk"]] = {
+            **(key or {}),
+            "method": job["method"],
+            "chunk": job["chunk"],
+            "chunks": len(slices),
+            "types": job["types"].tolist(),
+            "allowed": None if job["allowed"] is None else job["allowed"].tolist(),
+            "episodes": episodes,
+            "seed": exp.seed,
+            "teammates": [repr(t) for t in teammates],
+        }
+        found = (
+            cache.get(f"{job['method']}__{job['chunk']}", piece_keys[job["method"], job["chunk"]])
+            if cache
+            else None
+        )
+        if found is not None:
+            parts[job["method"], job["chunk"]] = found
+    todo = [job for job in jobs if (job["method"], job["chunk"]) not in parts]
+    if parts:
+        print(f"{len(parts)} of {len(jobs)} chunks reused from an earlier run ({cache.folder})")
+    local = exp.workers.backend == "local"
+    total = sum(len(job["types"]) for job in todo) * episodes if local else len(todo)
+    with (
+        make_pool(exp.workers) as pool,
+        tqdm(
+            total=total,
+            unit="ep" if local else "chunk",
+            disable=None,
+            mininterval=5,
+            desc="evaluate",
+        ) as bar,
+    ):
+        for job in todo:
+            job["progress"] = bar.update if local else None
+        for job, result in pool.run(_trials_chunk, todo):
             parts[job["method"], job["chunk"]] = result
+            if cache is not None:
+                cache.put(
+                    f"{job['method']}__{job['chunk']}",
+                    piece_keys[job["method"], job["chunk"]],
+                    result,
+                )
+            if not local:
+                bar.update(1)
     results = []
     for method in methods:
         if method == "down_one":

@@ -58,7 +58,9 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         writer.add_text("config", "```toml\n" + to_toml(exp) + "```")
         for teammate, data in zip(exp.env.teammates, datasets):
             started = time.perf_counter()
-            q, history = fit_policy(data, exp.q, exp.fqi, spec.num_actions, writer=writer)
+            q, history = fit_policy(
+                data, exp.q, exp.fqi, spec.num_actions, writer=writer, tag=f"fqi/{teammate}"
+            )
             model = fit_teammate_model(data, exp.model, spec)
             info = {
                 "transitions": data.shape[0],
@@ -69,7 +71,9 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             print(f"{teammate}: {data.shape[0]} transitions, fitted in {info['fqi_seconds']} s")
         combined_data = torch.cat(combined_subsets(exp, datasets))
         del datasets
-        q, _ = fit_policy(combined_data, exp.q, exp.fqi, spec.num_actions, writer=writer)
+        q, _ = fit_policy(
+            combined_data, exp.q, exp.fqi, spec.num_actions, writer=writer, tag="fqi/combined"
+        )
         combined = LibraryEntry("combined", q, None, {"transitions": combined_data.shape[0]})
         library = PolicyLibrary(library_meta(exp, spec), entries, combined=combined)
         out = library.save(run_dir.library())

@@ -163,3 +163,32 @@ def test_ctrl_c_stops_with_a_line_and_exit_130(tmp_path, monkeypatch, capsys):
         main(["collect"])
     assert stop.value.code == 130
     assert "interrupted; finished work is kept" in capsys.readouterr().err
+
+
+def test_an_evaluation_reuses_the_chunks_an_earlier_run_finished(tmp_path, monkeypatch):
+    from plastic_torch.app.stages import methods
+    from plastic_torch.app.stages.cache import PieceCache
+
+    exp = load_experiment(None, ["workers.num_workers=2"])
+    spec, library = task_spec(exp), _tiny_library(exp)
+    teammates = ["formation", "soloist"]
+    types = torch.tensor([0, 1, 1, 0])
+    cache = PieceCache(tmp_path / "pieces")
+    key = {"library": "tiny"}
+    first = methods.run_methods(
+        exp, spec, library, teammates, ["random"], types, 2, cache=cache, key=key
+    )
+    assert len(list((tmp_path / "pieces").glob("random__*.pt"))) == 2  # one per chunk
+
+    def must_not_play(job):
+        raise AssertionError("a finished chunk was played again")
+
+    monkeypatch.setattr(methods, "_trials_chunk", must_not_play)
+    again = methods.run_methods(
+        exp, spec, library, teammates, ["random"], types, 2, cache=cache, key=key
+    )
+    assert torch.equal(first[0].scored, again[0].scored)
+    with pytest.raises(AssertionError, match="played again"):  # another key: played again
+        methods.run_methods(
+            exp, spec, library, teammates, ["random"], types, 2, cache=cache, key={"x": 1}
+        )
