@@ -1,14 +1,21 @@
 """Running independent pieces of work (collection shards, chunks of evaluation trials) on
-worker processes: in this process (``local``) or on a Ray cluster (``ray``).
+worker processes: in this process (``local``), in worker processes on this machine
+(``processes``) or on a Ray cluster (``ray``).
 
 The experiment config's ``[workers]`` table picks the backend::
 
     [workers]
-    backend = "ray"        # "local" (default): everything in this process
-    num_workers = 2        # Ray tasks in flight at once (and evaluation chunks per method)
-    address = "auto"       # an existing cluster ("auto", "ray://head:10001"); unset: a local Ray
+    backend = "processes"  # "local" (default): everything in this process
+    num_workers = 2        # processes or Ray tasks at once (and evaluation chunks per method)
+    address = "auto"       # ray: an existing cluster ("auto", "ray://head:10001"); unset: local
     torch_threads = 1      # torch threads per worker (unset: the cores / num_workers)
-    max_retries = 3        # re-runs of a task whose worker died
+    max_retries = 3        # ray: re-runs of a task whose worker died
+
+The simulator's work is many small tensor ops: one intra-op thread per process and a process
+per core use the cores better than one process with a thread per core, and keep their speed
+when another program competes for the cores (see docs/performance.md). The ``processes``
+backend starts each worker with ``torch_threads`` threads (``OMP_NUM_THREADS`` set before
+torch is imported, unless the environment already sets it).
 
 Work is a list of items and a top-level function ``fn(item) -> result``; :meth:`Pool.run`
 yields ``(item, result)`` pairs as they finish, in any order. Ray retries a task whose worker
@@ -28,13 +35,14 @@ __all__ = [
     "BACKENDS",
     "LocalPool",
     "Pool",
+    "ProcessPool",
     "RayPool",
     "WorkerSettings",
     "chunk_slices",
     "make_pool",
 ]
 
-BACKENDS = ("local", "ray")
+BACKENDS = ("local", "processes", "ray")
 
 
 @dataclass(frozen=True)
@@ -98,6 +106,45 @@ def _in_worker(fn: Callable[[Any], Any], item: Any, threads: int) -> Any:
     return fn(item)
 
 
+def _start_worker(threads: int) -> None:
+    """A ``processes`` worker's first act: its thread count, before torch starts."""
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+    import torch
+
+    torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+
+
+class ProcessPool(Pool):
+    """``num_workers`` worker processes on this machine (started fresh, with ``spawn``), one
+    item each at a time; results come back as they finish. A worker that dies fails the run
+    (what finished before is kept by the caller)."""
+
+    def __init__(self, settings: WorkerSettings) -> None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.executor = ProcessPoolExecutor(
+            max_workers=settings.num_workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_start_worker,
+            initargs=(settings.threads,),
+        )
+
+    def run(self, fn, items):
+        from concurrent.futures import as_completed
+
+        futures = {self.executor.submit(fn, item): item for item in items}
+        try:
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+
 class RayPool(Pool):
     """Ray tasks of one CPU each, at most ``num_workers`` in flight; a task whose worker process
     dies is retried up to ``max_retries`` times."""
@@ -148,4 +195,6 @@ def chunk_slices(n: int, parts: int) -> list[slice]:
 
 
 def make_pool(settings: WorkerSettings) -> Pool:
-    return RayPool(settings) if settings.backend == "ray" else LocalPool()
+    if settings.backend == "ray":
+        return RayPool(settings)
+    return ProcessPool(settings) if settings.backend == "processes" else LocalPool()

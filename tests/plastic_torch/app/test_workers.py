@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 
 import pytest
 import torch
@@ -122,3 +123,52 @@ def test_chunk_slices_cover_the_range_in_order():
     assert chunk_slices(10, 3) == [slice(0, 3), slice(3, 7), slice(7, 10)]
     assert chunk_slices(2, 5) == [slice(0, 1), slice(1, 2)]  # never an empty chunk
     assert chunk_slices(7, 1) == [slice(0, 7)]
+
+
+def _threads_and_pid(x):
+    return torch.get_num_threads(), os.getpid(), x * x
+
+
+def test_worker_processes_run_every_item_with_one_thread_each():
+    from plastic_torch.workers import ProcessPool
+
+    with ProcessPool(WorkerSettings(backend="processes", num_workers=2, torch_threads=1)) as pool:
+        results = dict(pool.run(_threads_and_pid, range(6)))
+    assert {k: v[2] for k, v in results.items()} == {k: k * k for k in range(6)}
+    assert {v[0] for v in results.values()} == {1}
+    assert os.getpid() not in {v[1] for v in results.values()}
+
+
+def test_processes_give_the_results_of_the_same_chunks_in_this_process(tmp_path, monkeypatch):
+    """Collection and evaluation on 2 worker processes equal 2 chunks played here, bit for bit."""
+    from plastic_torch.app.stages import collect, train
+    from plastic_torch.app.stages.methods import run_methods, trial_types
+    from plastic_torch.app.task import load_library, task_spec
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "w.toml").write_text(CONFIG)
+    runs = {}
+    for backend in ("local", "processes"):
+        exp = _experiment(
+            tmp_path / "w.toml",
+            f"name='{backend}'",
+            f"workers.backend='{backend}'",
+            "workers.num_workers=2",
+        )
+        run = RunDir.for_experiment(exp)
+        collect.run(exp, run)
+        if backend == "local":
+            train.run(exp, run)
+        spec = task_spec(exp)
+        library = load_library(exp, RunDir.for_experiment(exp).library(), spec)
+        types = trial_types(exp, 12, len(library))
+        methods = ["plastic", "random"]
+        runs[backend] = run_methods(exp, spec, library, library.names, methods, types, 2)
+        if backend == "local":  # the same library for both
+            shutil.copytree(run.library(), tmp_path / "runs" / "processes__0" / "library")
+    for teammate in ("formation", "soloist"):
+        local = load_transitions(tmp_path / "runs" / "local__0" / "data" / teammate)
+        procs = load_transitions(tmp_path / "runs" / "processes__0" / "data" / teammate)
+        assert (local == procs).all()
+    for a, b in zip(runs["local"], runs["processes"], strict=True):
+        assert torch.equal(a.scored, b.scored) and a.method == b.method
