@@ -339,7 +339,12 @@ def check_inputs(folder: Path, recorded: dict | None, inputs: dict | None) -> No
     """Refuse data made from other inputs (``inputs`` None: no check), naming what differs."""
     if inputs is None:
         return
-    changed = differences(recorded or {}, inputs)
+    if recorded is None:
+        raise ValueError(
+            f"{folder} records no inputs (its data predates their recording); collect again "
+            "under another experiment name (--set name=...) or remove the folder"
+        )
+    changed = differences(recorded, inputs)
     if changed:
         raise ValueError(
             f"{folder} holds data made from other settings ({'; '.join(changed)}); use another "

@@ -141,7 +141,7 @@ def test_collect_train_and_load_the_library(tmp_path):
     q = library.q_values(td["observation"])
     assert q.shape == (2, 16, 11) and torch.isfinite(q).all()
     # tensorboard run with the config as text
-    assert list((tmp_path / "runs").glob("t__0__*_train/events.out.tfevents*"))
+    assert list((tmp_path / "runs" / "t__0" / "tb").glob("train__*/events.out.tfevents*"))
     # reproduce resumes: collection and training are done, so it evaluates and cross-plays
     proc = _plastic(
         [
