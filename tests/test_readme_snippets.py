@@ -1,4 +1,5 @@
-"""Every ```python block of README.md runs as written, each in a fresh interpreter."""
+"""Every ```python block of README.md and docs/**/*.md runs as written, each in a fresh
+interpreter, from an empty folder (a snippet may not rely on the checkout's working directory)."""
 
 from __future__ import annotations
 
@@ -11,32 +12,40 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-README = ROOT / "README.md"
 BLOCK = re.compile(r"^```python\n(.*?)^```", re.DOTALL | re.MULTILINE)
 
 
-def python_blocks() -> list[str]:
-    return BLOCK.findall(README.read_text(encoding="utf-8"))
+def documents() -> list[Path]:
+    docs = ROOT / "docs"
+    return [ROOT / "README.md", *sorted(docs.rglob("*.md") if docs.is_dir() else [])]
 
 
-def test_readme_has_python_snippets():
-    assert len(python_blocks()) >= 4, "README.md should show the library in ```python blocks"
+def python_blocks(path: Path) -> list[str]:
+    return BLOCK.findall(path.read_text(encoding="utf-8"))
 
 
-@pytest.mark.parametrize("index", range(len(python_blocks())))
-def test_readme_snippet_runs(index: int, tmp_path: Path):
-    code = python_blocks()[index]
+SNIPPETS = [
+    pytest.param(code, id=f"{path.relative_to(ROOT)}:{i + 1}")
+    for path in documents()
+    for i, code in enumerate(python_blocks(path))
+]
+
+
+def test_readme_shows_the_library():
+    assert len(python_blocks(ROOT / "README.md")) >= 3, "README.md lost its ```python blocks"
+
+
+@pytest.mark.parametrize("code", SNIPPETS)
+def test_snippet_runs_as_written(code: str, tmp_path: Path):
     path = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
     env = {**os.environ, "PYTHONPATH": path}
     env.setdefault("OMP_NUM_THREADS", "2")
     done = subprocess.run(
         [sys.executable, "-c", code],
-        cwd=tmp_path,  # a snippet must not depend on (or write into) the checkout's folder
+        cwd=tmp_path,
         env=env,
         capture_output=True,
         text=True,
         timeout=300,
     )
-    assert done.returncode == 0, (
-        f"README snippet {index + 1} failed:\n{code}\n--- stderr ---\n{done.stderr[-3000:]}"
-    )
+    assert done.returncode == 0, f"snippet failed:\n{code}\n--- stderr ---\n{done.stderr[-3000:]}"
