@@ -175,14 +175,13 @@ def _table(result: CrossPlayResult, meta: dict) -> str:
         f"error), seed {meta.get('seed')}. **Bold**: the best per-type policy in its column.",
         "",
     ]
-    typed = [i for i, r in enumerate(result.rows) if r in result.columns]
-    best = {j: max(typed, key=lambda i, j=j: float(f[i, j])) for j in range(len(result.columns))}
+    best = _best_per_type_rows(result)
     rows = []
     for i, row in enumerate(result.rows):
         cells = [row]
         for j in range(len(result.columns)):
             text = f"{f[i, j]:.3f} ± {se[i, j]:.3f}"
-            cells.append(f"**{text}**" if typed and best[j] == i else text)
+            cells.append(f"**{text}**" if best.get(j) == i else text)
         rows.append(cells)
     lines.append(markdown_table(["policy", *result.columns], rows).rstrip("\n"))
     wins = result.diagonal_wins()
@@ -202,10 +201,23 @@ def _table(result: CrossPlayResult, meta: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _best_per_type_rows(result: CrossPlayResult) -> dict[int, int]:
+    """Column j -> the row of the best per-type policy in it (none without per-type rows)."""
+    f = result.fraction
+    typed = [i for i, r in enumerate(result.rows) if r in result.columns]
+    if not typed:
+        return {}
+    return {j: max(typed, key=lambda i, j=j: float(f[i, j])) for j in range(len(result.columns))}
+
+
 def _heatmap(result: CrossPlayResult, path: Path) -> None:
+    """The matrix as colours; bold: the best per-type policy in each column (as the table);
+    a frame: the type's own policy."""
     from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
 
     f = result.fraction.numpy()
+    best = _best_per_type_rows(result)
     fig = Figure(figsize=(1.1 * len(result.columns) + 2.5, 0.5 * len(result.rows) + 1.8), dpi=100)
     ax = fig.add_subplot()
     image = ax.imshow(f, cmap="viridis", aspect="auto")
@@ -215,7 +227,8 @@ def _heatmap(result: CrossPlayResult, path: Path) -> None:
     ax.set_ylabel("policy")
     for i in range(f.shape[0]):
         for j in range(f.shape[1]):
-            own = result.rows[i] == result.columns[j]
+            if result.rows[i] == result.columns[j]:
+                ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="red", lw=1.5))
             ax.text(
                 j,
                 i,
@@ -223,10 +236,14 @@ def _heatmap(result: CrossPlayResult, path: Path) -> None:
                 ha="center",
                 va="center",
                 fontsize=8,
-                fontweight="bold" if own else "normal",
+                fontweight="bold" if best.get(j) == i else "normal",
                 color="black" if f[i, j] > 0.6 * f.max() else "white",
             )
     fig.colorbar(image, ax=ax, label="fraction scored")
-    ax.set_title(f"cross-play, {int(result.episodes[0, 0])} episodes per cell")
+    ax.set_title(
+        f"cross-play, {int(result.episodes[0, 0])} episodes per cell "
+        "(bold: best per-type policy; frame: own policy)",
+        fontsize=9,
+    )
     fig.tight_layout()
     atomic_save_figure(fig, path)

@@ -201,6 +201,9 @@ def main(argv: list[str] | None = None) -> None:
     except (ConfigError, ValueError, KeyError, FileNotFoundError) as err:
         print(f"plastic {args.command}: error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
+    except PermissionError as err:  # a read-only run folder, an unwritable --out
+        print(f"plastic {args.command}: error: cannot write {err.filename}", file=sys.stderr)
+        raise SystemExit(2) from None
     except KeyboardInterrupt:
         print(f"plastic {args.command}: interrupted; finished work is kept", file=sys.stderr)
         raise SystemExit(130) from None

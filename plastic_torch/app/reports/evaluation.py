@@ -153,16 +153,19 @@ def _figure(results, path: Path, preset: str | None, meta: dict) -> None:
 
     fig = Figure(figsize=(6, 4), dpi=100)
     ax = fig.add_subplot()
-    for r in results:
+    styles = ("-", "--", "-.", ":")
+    markers = ("o", "s", "^", "D", "v", "P", "X")
+    for k, r in enumerate(results):
         x = range(1, r.scored.shape[1] + 1)
-        ax.errorbar(
+        ax.errorbar(  # each method its own line style and marker: none hides another
             list(x),
             r.fraction.tolist(),
             yerr=r.stderr.tolist(),
             label=r.method,
             capsize=2,
-            marker="o",
-            markersize=3,
+            marker=markers[k % len(markers)],
+            markersize=4,
+            linestyle=styles[k % len(styles)],
         )
     ax.set_xlabel("Episode")
     ax.set_ylabel("Fraction scored")
