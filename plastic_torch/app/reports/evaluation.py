@@ -86,7 +86,8 @@ def write_report(
     atomic_write_text(out / "table.md", _table(results, tests, preset, meta))
     _figure(results, out / "fraction_scored.png", preset, meta)
     if "plastic" in by_name and by_name["plastic"].beliefs is not None:
-        _beliefs(by_name["plastic"], out / "beliefs.png", meta.get("types"))
+        entries = meta.get("types")  # the library's entries; the trials' types when they differ
+        _beliefs(by_name["plastic"], out / "beliefs.png", entries, meta.get("true_types", entries))
     return out
 
 
@@ -180,9 +181,15 @@ def _figure(results, path: Path, preset: str | None, meta: dict) -> None:
     atomic_save_figure(fig, path)
 
 
-def _beliefs(result: EvalResult, path: Path, names: list[str] | None, trials: int = 4) -> None:
+def _beliefs(
+    result: EvalResult,
+    path: Path,
+    names: list[str] | None,
+    true_names: list[str] | None,
+    trials: int = 4,
+) -> None:
     """PLASTIC's belief in each library entry after each episode, for the first trials (the
-    true type's line thicker)."""
+    true type's line thicker when it is a library entry; held-out types have none)."""
     from matplotlib.figure import Figure
 
     trials = min(trials, result.beliefs.shape[0])
@@ -195,12 +202,13 @@ def _beliefs(result: EvalResult, path: Path, names: list[str] | None, trials: in
         ax = fig.add_subplot(rows, 2, i + 1)
         b = result.beliefs[i]  # [episodes, E]
         true = int(result.true_types[i])
+        own = true if true_names is names else None  # the true type's entry, if it has one
         x = range(1, b.shape[0] + 1)
         lines = [
-            ax.plot(list(x), b[:, e].tolist(), lw=2.5 if e == true else 1)[0]
-            for e in range(entries)
+            ax.plot(list(x), b[:, e].tolist(), lw=2.5 if e == own else 1)[0] for e in range(entries)
         ]
-        ax.set_title(f"trial {i}: true type {names[true]}", fontsize=9)
+        label = true_names[true] if true_names and true < len(true_names) else f"{true}"
+        ax.set_title(f"trial {i}: true type {label}", fontsize=9)
         ax.set_ylim(0, 1)
         ax.set_xlabel("episode")
         ax.set_ylabel("belief")

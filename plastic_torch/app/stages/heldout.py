@@ -93,9 +93,18 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         )
         loo.insert(1, combined)
     styles_meta = [asdict(s) for s in styles]
-    meta = eval_meta(exp, run_dir, record, held_out="sampled", styles=styles_meta)
+    held_out = [f"sampled style {k}" for k in range(len(styles))]
+    meta = eval_meta(
+        exp,
+        run_dir,
+        record,
+        held_out="sampled",
+        styles=styles_meta,
+        types=library.names,
+        true_types=held_out,
+    )
     write_report(sampled, root / "heldout_sampled", None, meta)
-    meta = eval_meta(exp, run_dir, record, held_out="leave_one_out")
+    meta = eval_meta(exp, run_dir, record, held_out="leave_one_out", types=library.names)
     write_report(loo, root / "heldout_leave_one_out", None, meta)
     print(f"tables:  {root}/heldout_{{sampled,leave_one_out}}/table.md")
     return root

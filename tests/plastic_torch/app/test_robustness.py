@@ -192,3 +192,12 @@ def test_an_evaluation_reuses_the_chunks_an_earlier_run_finished(tmp_path, monke
         methods.run_methods(
             exp, spec, library, teammates, ["random"], types, 2, cache=cache, key={"x": 1}
         )
+
+
+def test_beliefs_of_held_out_types_name_them_apart_from_the_entries(tmp_path):
+    beliefs = torch.full((3, 2, 2), 0.5)  # 2 library entries, trials of held-out types 0..4
+    scored = torch.zeros(3, 2, dtype=torch.bool)
+    result = EvalResult("plastic", scored, torch.tensor([4, 0, 3]), beliefs)
+    meta = {"types": ["a", "b"], "true_types": [f"style {k}" for k in range(5)]}
+    write_report([result], tmp_path, None, meta)
+    assert (tmp_path / "beliefs.png").stat().st_size > 0
