@@ -3,16 +3,17 @@
 * :mod:`~envs.hfo.behaviors.offense` -- the parameterised offense and its seven named styles;
 * :mod:`~envs.hfo.behaviors.defense` -- goalie and field defenders, presets ``press`` / ``zonal``;
 * :mod:`~envs.hfo.behaviors.team` -- the registry of teammate types and the team controller;
+* :mod:`~envs.hfo.behaviors.match` -- all-scripted matches and :func:`play_scripted`;
 * :mod:`~envs.hfo.behaviors.memory` -- what scripted players remember between cycles.
 """
 
 from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle
+from envs.hfo.behaviors.match import PlayedEpisodes, ScriptedMatch, play_scripted
 from envs.hfo.behaviors.memory import Intent, TeamMemory
 from envs.hfo.behaviors.offense import BOUNDS, STYLES, OffenseStyle, sample_styles
 from envs.hfo.behaviors.team import (
     TEAMMATES,
     OffenseBehavior,
-    ScriptedMatch,
     ScriptedTeam,
     register_teammate,
     resolve_teammate,
@@ -27,9 +28,11 @@ __all__ = [
     "Intent",
     "OffenseBehavior",
     "OffenseStyle",
+    "PlayedEpisodes",
     "ScriptedMatch",
     "ScriptedTeam",
     "TeamMemory",
+    "play_scripted",
     "register_teammate",
     "resolve_teammate",
     "sample_styles",

@@ -30,14 +30,12 @@ from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle, scripted_defense
 from envs.hfo.behaviors.memory import TeamMemory
 from envs.hfo.behaviors.offense import STYLES, OffenseStyle, style_offense
 from envs.hfo.params import HFOConfig, ServerParams
-from envs.hfo.simulator import HFOSimulator
 from envs.hfo.skills import Action, AgentPlan, Intercept, Plan, intercept
 from envs.hfo.state import Commands, WorldState
 
 __all__ = [
     "TEAMMATES",
     "OffenseBehavior",
-    "ScriptedMatch",
     "ScriptedPolicy",
     "ScriptedTeam",
     "register_teammate",
@@ -203,54 +201,6 @@ class ScriptedTeam:
             every = torch.arange(state.batch_size, device=state.device)
             action = action.put((every, torch.zeros_like(every)), agent_action)
         return action.commands(), memory, agent_released
-
-
-class ScriptedMatch:
-    """A simulator whose players are all scripted: benchmarks, behaviour reports, Down One.
-
-    Args:
-        config: the task.
-        team: the scripted team.
-        type_idx: ``[B]`` the teammate type of each episode (or one int for all).
-        batch_size, device, seed: as for :class:`HFOSimulator`.
-        autoreset: restart ended episodes (and forget their memory) after each cycle.
-    """
-
-    def __init__(
-        self,
-        config: HFOConfig,
-        team: ScriptedTeam,
-        type_idx: torch.Tensor | int,
-        batch_size: int,
-        device: torch.device | str = "cpu",
-        seed: int = 0,
-        autoreset: bool = True,
-    ) -> None:
-        self.sim = HFOSimulator(config, batch_size, device=device, seed=seed)
-        self.team = team
-        self.autoreset = autoreset
-        if isinstance(type_idx, int):
-            type_idx = torch.full((batch_size,), type_idx, dtype=torch.long)
-        if type_idx.shape != (batch_size,):
-            raise ValueError(f"type_idx must be [{batch_size}], got {tuple(type_idx.shape)}")
-        if type_idx.min() < 0 or type_idx.max() >= len(team.types):
-            raise ValueError(f"type_idx must index the team's {len(team.types)} types")
-        self.type_idx = type_idx.to(self.sim.device)
-        self.memory = TeamMemory.empty(batch_size, config.num_players, self.sim.device)
-
-    @property
-    def state(self) -> WorldState:
-        return self.sim.state
-
-    def step(self) -> WorldState:
-        """One cycle: every scripted player acts, the world moves, ended episodes restart."""
-        commands, self.memory, _ = self.team.act(self.sim.state, self.memory, self.type_idx)
-        state = self.sim.step(commands)
-        if self.autoreset:
-            done = state.done
-            self.sim.reset(done)
-            self.memory = self.memory.reset(done)
-        return self.sim.state
 
 
 class ScriptedPolicy:

@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 
 import torch
 
+from envs.hfo.behaviors.match import PlayedEpisodes, play_scripted
 from envs.hfo.behaviors.offense import STYLES
-from envs.hfo.behaviors.team import ScriptedMatch, ScriptedTeam, TeammateSpec
+from envs.hfo.behaviors.team import ScriptedTeam, TeammateSpec
 from envs.hfo.params import HFOConfig
 from envs.hfo.state import Status
 from envs.hfo.tools.kick_outcomes import KINDS, OUTCOMES, KickOutcomes
@@ -114,9 +115,9 @@ class BehaviorReport:
         return "\n".join(lines) + "\n"
 
 
-def _episode_stats(match: ScriptedMatch) -> dict[str, torch.Tensor]:
+def _episode_stats(played: PlayedEpisodes) -> dict[str, torch.Tensor]:
     """Per-episode values ``[B]`` of every statistic (NaN where undefined)."""
-    state, memory = match.state, match.memory
+    state, memory = played.state, played.memory
     status = state.status
     shots = memory.shots.float()
     return {
@@ -153,24 +154,23 @@ def behavior_report(
     while done_per_type < episodes:
         per_chunk = max(1, min(episodes - done_per_type, chunk // n_types))
         types = torch.arange(n_types).repeat_interleave(per_chunk)
-        match = ScriptedMatch(
-            config, team, types, len(types), device=device, seed=seed + part, autoreset=False
-        )
-        tracker = KickOutcomes(len(types), config.num_offense, config.server, match.state.device)
-        while not bool(match.state.done.all()):
-            before, counters = match.state, match.memory
-            match.step()
-            memory = match.memory
+        tracker = KickOutcomes(len(types), config.num_offense, config.server, team.device)
+
+        def observe(before, counters, after, memory, tracker=tracker):
             tracker.observe(
                 before,
-                match.state,
+                after,
                 memory.passes > counters.passes,
                 memory.shots > counters.shots,
                 memory.dribbles > counters.dribbles,
             )
-        values = _episode_stats(match)
+
+        played = play_scripted(
+            config, team, types, seed=seed + part, device=device, observer=observe
+        )
+        values = _episode_stats(played)
         for i in range(n_types):
-            sel = (types == i).to(match.state.device)
+            sel = (types == i).to(played.state.device)
             for s in STATS:
                 per_type[i][s].append(values[s][sel].cpu())
             for key, count in tracker.counts.items():

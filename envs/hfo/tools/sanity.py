@@ -18,7 +18,7 @@ import math
 
 import torch
 
-from envs.hfo.behaviors import STYLES, ScriptedMatch, ScriptedTeam
+from envs.hfo.behaviors import STYLES, play_scripted
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig
 from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
@@ -63,12 +63,8 @@ def _play_agent(preset: str, policy_name: str, episodes: int, seed: int, device:
 
 
 def _play_scripted(config: HFOConfig, episodes: int, seed: int, device: str):
-    team = ScriptedTeam(config, tuple(STYLES), device=device)
-    types = torch.arange(episodes) % len(STYLES)
-    match = ScriptedMatch(config, team, types, episodes, device=device, seed=seed, autoreset=False)
-    while not bool(match.state.done.all()):
-        match.step()
-    return _summary(match.state.status.cpu())
+    played = play_scripted(config, tuple(STYLES), None, episodes, seed=seed, device=device)
+    return _summary(played.status.cpu())
 
 
 def scoring_rates(

@@ -15,13 +15,14 @@ from envs.hfo.behaviors import (
     OffenseStyle,
     ScriptedMatch,
     ScriptedTeam,
+    play_scripted,
     register_teammate,
     resolve_teammate,
     sample_styles,
 )
+from envs.hfo.behaviors.offense import KNOBS
 from envs.hfo.params import HFOConfig
 from envs.hfo.skills import Action
-from envs.hfo.state import Status
 from envs.hfo.tools.behavior_report import STATS, behavior_report, distinct_pairs
 from envs.hfo.tools.kick_outcomes import OUTCOMES
 
@@ -30,9 +31,10 @@ def test_seven_named_styles_within_bounds():
     assert len(STYLES) == 7
     for name, style in STYLES.items():
         assert name in TEAMMATES
-        for field in dataclasses.fields(style):
-            low, high = BOUNDS[field.name]
-            assert low <= getattr(style, field.name) <= high, (name, field.name)
+        for field, (low, high) in BOUNDS.items():
+            assert low <= getattr(style, field) <= high, (name, field)
+        for knob in KNOBS:  # the rule knobs stay off in the zoo
+            assert getattr(style, knob) == getattr(OffenseStyle(), knob), (name, knob)
 
 
 def test_sampled_styles_are_seeded_and_within_bounds():
@@ -43,6 +45,17 @@ def test_sampled_styles_are_seeded_and_within_bounds():
         for name, (low, high) in BOUNDS.items():
             assert low <= getattr(style, name) <= high
         assert style.forward_only in (0.0, 1.0) and style.run_behind in (0.0, 1.0)
+        assert all(getattr(style, knob) == getattr(OffenseStyle(), knob) for knob in KNOBS)
+
+
+def test_sampled_styles_draw_only_the_style_parameters():
+    # the knobs are not sampled: the draws of a generator are those of the 17 style parameters
+    u = torch.rand(4, len(BOUNDS), generator=torch.Generator().manual_seed(11))
+    styles = sample_styles(4, torch.Generator().manual_seed(11))
+    low, high = BOUNDS["shoot_range"]
+    assert [s.shoot_range for s in styles] == [low + (high - low) * x for x in u[:, 0].tolist()]
+    assert list(BOUNDS) == OffenseStyle.field_names()[: len(BOUNDS)]
+    assert set(KNOBS) == set(OffenseStyle.field_names()[len(BOUNDS) :])
 
 
 def test_unknown_teammate_names_the_registered_ones():
@@ -92,12 +105,13 @@ def test_teammates_pass_to_the_player_in_the_ad_hoc_slot():
     # offense player 0 is where the ad hoc agent plays: scripted teammates must pass to it
     config = HFOConfig.preset("limited")
     team = ScriptedTeam(config, ["possession"])
-    match = ScriptedMatch(config, team, 0, 256, seed=2, autoreset=False)
     passes_to_slot0 = 0
-    while not bool(match.state.done.all()):
-        before = match.memory.receiver.clone()
-        match.step()
-        passes_to_slot0 += int(((match.memory.receiver == 0) & (before != 0)).sum())
+
+    def count(before, before_memory, after, memory):
+        nonlocal passes_to_slot0
+        passes_to_slot0 += int(((memory.receiver == 0) & (before_memory.receiver != 0)).sum())
+
+    play_scripted(config, team, 0, 256, seed=2, observer=count)
     assert passes_to_slot0 > 20
 
 
@@ -194,12 +208,9 @@ def test_full_hfo_passes_reach_their_receivers():
 @pytest.mark.parametrize(("preset", "num_offense"), [("limited", 1), ("full", 3)])
 def test_down_one_teams_run_and_sometimes_score(preset, num_offense):
     config = HFOConfig.preset(preset, num_offense=num_offense)
-    team = ScriptedTeam(config)
-    types = torch.arange(700) % 7
-    match = ScriptedMatch(config, team, types, 700, seed=0, autoreset=False)
-    while not bool(match.state.done.all()):
-        match.step()
-    rate = (match.state.status == Status.GOAL).float().mean().item()
+    played = play_scripted(config, ScriptedTeam(config), torch.arange(700) % 7, seed=0)
+    assert bool(played.state.done.all())
+    rate = played.scored.float().mean().item()
     assert 0.002 < rate < 0.6  # limited 1v2 scores rarely (about 1 %), full 3v5 about 30 %
 
 

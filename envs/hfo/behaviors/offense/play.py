@@ -1,0 +1,233 @@
+"""The whole offense, one cycle: holders decide and kick, receivers and the quickest attacker go
+for the ball, the others take up their positions.
+
+* a holder with no intent decides (:func:`~envs.hfo.behaviors.offense.holder.decide`), then
+  kicks with :func:`skills.kick_to` (collecting first when needed; with no intent it holds the
+  ball in front of it and decides again next cycle); the team remembers who a pass is for;
+* the receiver of a pass goes to where the pass is aimed as soon as the pass is decided (the
+  passer may take a few cycles to collect and kick); once the ball is on its way, the receiver
+  of a pass or dribble goes for it (to the earliest interception point, or waits where the pass
+  goes); without one, the attacker quickest to the ball goes for it;
+* the others go to their :func:`~envs.hfo.behaviors.offense.positions.positions`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from envs.hfo.behaviors.memory import Intent, TeamMemory
+from envs.hfo.behaviors.offense.holder import decide
+from envs.hfo.behaviors.offense.positions import positions
+from envs.hfo.behaviors.offense.style import style_param
+from envs.hfo.params import ServerParams
+from envs.hfo.physics import vec_norm
+from envs.hfo.skills import AgentPlan, Intercept, Plan, kick_to
+from envs.hfo.state import WorldState
+
+__all__ = ["style_offense"]
+
+
+def style_offense(
+    state: WorldState,
+    memory: TeamMemory,
+    params: torch.Tensor,
+    icpt: Intercept,
+    server: ServerParams,
+    agent: AgentPlan | None = None,
+) -> tuple[Plan, TeamMemory, torch.Tensor | None]:
+    """What every offense player of every episode does this cycle.
+
+    Args:
+        params: ``[B, S]`` the style of each episode's offense (rows of :class:`OffenseStyle`).
+        icpt: :func:`skills.intercept` of the state.
+        agent: player 0's plan when an outside agent controls it: the scripted players neither
+            decide nor kick for it, and its kicks join theirs in one :func:`kick_to` call.
+
+    Returns:
+        The ``[B, n_off]`` plan, the updated memory (the defense's columns untouched) and, with
+        ``agent``, ``[B]`` bool: player 0's kick sends the ball on its way this cycle.
+    """
+    n_off = state.num_offense
+    dev = state.pos.device
+    pos, vel, body = state.player_pos[:, :n_off], state.player_vel[:, :n_off], state.body[:, :n_off]
+    ball = state.ball_pos
+    in_reach = vec_norm(state.player_pos - ball[:, None]) <= server.kickable_area  # [B, P]
+    kickable = in_reach[:, :n_off]
+    anyone = in_reach.any(dim=1)  # [B]
+    lanes = torch.arange(n_off, device=dev)[None]  # [1, n_off]
+    scripted = kickable if agent is None else kickable & (lanes > 0)  # holders the script plays
+
+    intent = torch.where(kickable, memory.intent[:, :n_off], int(Intent.NONE))
+    target, speed, pass_to = (
+        memory.target[:, :n_off],
+        memory.speed[:, :n_off],
+        memory.pass_to[:, :n_off],
+    )
+    receiver = torch.where(anyone, -1, memory.receiver)
+    receive_at = memory.receive_at
+    counts = {"passes": memory.passes, "shots": memory.shots, "dribbles": memory.dribbles}
+    shot_distance = memory.shot_distance
+
+    # 1. holders without an intent decide
+    deciding = (scripted & (intent == Intent.NONE)).nonzero()
+    if deciding.shape[0] > 0:
+        b, p = deciding[:, 0], deciding[:, 1]
+        new_intent, new_target, new_speed, new_to = decide(b, p, state, params, server)
+        intent, target, speed, pass_to = (
+            intent.clone(),
+            target.clone(),
+            speed.clone(),
+            pass_to.clone(),
+        )
+        intent[b, p], target[b, p], speed[b, p], pass_to[b, p] = (
+            new_intent,
+            new_target,
+            new_speed,
+            new_to,
+        )
+
+    # 2. off the ball: receivers and the quickest attacker go for the ball, the others position
+    goal_to = positions(state, params, server)  # [B, n_off, 2]
+    cycles = icpt.cycles[:, :n_off]
+    unchasing = lanes == style_param(params, "unchasing_player")[:, None]  # a knob
+    quickest = torch.where(unchasing, math.inf, cycles).argmin(dim=1)  # [B]
+    chaser = torch.where(receiver >= 0, receiver, quickest)
+    chaser = torch.where(kickable.any(dim=1), -1, chaser)  # a teammate has it: nobody chases
+    chasing = lanes == chaser[:, None]  # [B, n_off]
+    waits = (receiver[:, None] == lanes) & (style_param(params, "come_to_ball")[:, None] < 0.5)
+    waits &= cycles > 3
+    meet = torch.where(waits[..., None], memory.receive_at[:, None], icpt.point[:, :n_off])
+    goal_to = torch.where(chasing[..., None], meet, goal_to)
+    tolerance = torch.where(chasing, 0.3, 1.5)
+    power = torch.where(chasing, 100.0, style_param(params, "off_ball_power")[:, None])
+    # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed, at its
+    # style's off-ball power (a holder stops the chase, so no awaiting receiver is chasing)
+    awaits, aim = _awaited_passes(scripted & (intent == Intent.PASS), pass_to, target, agent)
+    goal_to = torch.where(awaits[..., None], aim, goal_to)
+    tolerance = torch.where(awaits, 0.3, tolerance)
+    if agent is not None:  # player 0 goes where its agent says
+        goal_to = _with_agent_column(agent.move_to, goal_to)
+        tolerance = _with_agent_column(agent.tolerance, tolerance)
+        power = _with_agent_column(agent.power, power)
+    plan = Plan(goal_to, tolerance, power)
+
+    # 3. holders kick (or collect, or hold the ball in front of them); the agent's kicks last
+    kicking = scripted.nonzero()
+    b, p = kicking[:, 0], kicking[:, 1]
+    holding = intent[b, p] == Intent.NONE
+    k_target = torch.where(holding[:, None], pos[b, p], target[b, p])
+    k_speed = torch.where(holding, 0.0, speed[b, p])
+    agent_released = None if agent is None else torch.zeros_like(agent.kicks)  # [B]
+    if agent is not None:
+        a = agent.kicks.nonzero().squeeze(1)  # [K]
+        b_all, p_all = torch.cat((b, a)), torch.cat((p, torch.zeros_like(a)))
+        k_target = torch.cat((k_target, agent.kick_target[a]))
+        k_speed = torch.cat((k_speed, agent.kick_speed[a]))
+    else:
+        a, b_all, p_all = None, b, p
+    if b_all.shape[0] > 0:
+        kick, released_all = kick_to(
+            pos[b_all, p_all],
+            vel[b_all, p_all],
+            body[b_all, p_all],
+            ball[b_all],
+            state.ball_vel[b_all],
+            k_target,
+            k_speed,
+            server,
+        )
+        plan = Plan(goal_to, tolerance, power, (b_all, p_all), kick)
+        if a is not None:
+            agent_released = agent_released.index_put((a,), released_all[b.shape[0] :])
+    if kicking.shape[0] > 0:
+        released = released_all[: b.shape[0]]
+        released &= ~holding & ~state.done[b]  # ended (frozen) episodes count nothing more
+        done_kind = torch.where(released, intent[b, p], int(Intent.NONE))
+        for name, kind in (
+            ("passes", Intent.PASS),
+            ("shots", Intent.SHOOT),
+            ("dribbles", Intent.DRIBBLE),
+        ):
+            counts[name] = counts[name].index_add(0, b, (done_kind == kind).int())
+        goal_dist = vec_norm(torch.tensor([server.goal_line_x, 0.0], device=dev) - ball[b])
+        shot_distance = shot_distance.index_add(
+            0, b, torch.where(done_kind == Intent.SHOOT, goal_dist, 0.0)
+        )
+        gone = released.nonzero()[:, 0]
+        if gone.numel() > 0:
+            receiver, receive_at = receiver.clone(), receive_at.clone()
+            bg, pg = b[gone], p[gone]
+            receiver[bg] = torch.where(done_kind[gone] == Intent.SHOOT, -1, pass_to[bg, pg])
+            receive_at[bg] = target[bg, pg]
+            intent = intent.clone()
+            intent[b[gone], p[gone]] = int(Intent.NONE)  # decide afresh at the next touch
+
+    # spread of the off-ball attackers (for the behaviour report), over the cycles in game
+    live = ~state.done
+    off_ball = ~(kickable | chasing)
+    dist = vec_norm(pos - ball[:, None])
+    n_free = off_ball.sum(dim=1)
+    spread = torch.where(n_free > 0, (dist * off_ball).sum(dim=1) / n_free.clamp_min(1), 0.0)
+
+    memory = memory.replace(
+        intent=_merge(memory.intent, intent),
+        target=_merge(memory.target, target),
+        speed=_merge(memory.speed, speed),
+        pass_to=_merge(memory.pass_to, pass_to),
+        receiver=receiver,
+        receive_at=receive_at,
+        passes=counts["passes"],
+        shots=counts["shots"],
+        dribbles=counts["dribbles"],
+        shot_distance=shot_distance,
+        spread=memory.spread + spread * live,
+        spread_cycles=memory.spread_cycles + ((n_free > 0) & live).int(),
+    )
+    return plan, memory, agent_released
+
+
+def _awaited_passes(
+    passing: torch.Tensor,
+    pass_to: torch.Tensor,
+    target: torch.Tensor,
+    agent: AgentPlan | None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Who is about to receive a pass, and where the pass is aimed.
+
+    A holder with the intent to pass (``passing`` ``[B, n_off]`` bool, to ``pass_to`` ``[B,
+    n_off]``, aimed at ``target`` ``[B, n_off, 2]``) tells its receiver at once, as agent2d's
+    pass message does, not when the ball is on its way: a pass without lead is aimed where the
+    receiver stood when it was decided, and a receiver that keeps running to its own position
+    while the passer collects and kicks is no longer there. The agent's pending pass (``agent``)
+    counts the same way.
+
+    Returns ``[B, n_off]`` bool, the awaiting receivers, and ``[B, n_off, 2]`` their aims (the
+    mean aim if two holders pass to one player; elsewhere zero).
+    """
+    n_off = passing.shape[1]
+    if agent is not None:
+        passing = _with_agent_column(agent.kicks & (agent.pass_to >= 0), passing)
+        pass_to = _with_agent_column(agent.pass_to.clamp_min(0), pass_to)
+        target = _with_agent_column(agent.kick_target, target)
+    lanes = torch.arange(n_off, device=passing.device)
+    # [B, passer, receiver]: this holder passes to that player
+    passes_to = (passing[..., None] & (pass_to[..., None] == lanes)).to(target.dtype)
+    count = passes_to.sum(dim=1)  # [B, n_off]
+    aim = (passes_to[..., None] * target[:, :, None]).sum(dim=1) / count.clamp_min(1)[..., None]
+    return count > 0, aim
+
+
+def _with_agent_column(agent: torch.Tensor, offense: torch.Tensor) -> torch.Tensor:
+    """``offense`` (``[B, n_off, ...]``) with column 0, the agent's player, replaced by ``agent``
+    (``[B, ...]``)."""
+    return torch.cat((agent[:, None], offense[:, 1:]), dim=1)
+
+
+def _merge(full: torch.Tensor, offense: torch.Tensor) -> torch.Tensor:
+    """Write the offense columns back into a ``[B, P, ...]`` memory tensor."""
+    n_off = offense.shape[1]
+    if full.shape[1] == n_off:
+        return offense
+    return torch.cat((offense, full[:, n_off:]), dim=1)
