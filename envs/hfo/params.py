@@ -21,6 +21,8 @@ from typing import Any
 
 import tomllib
 
+from envs.hfo.config_util import ConfigError, strict_from_dict
+
 __all__ = [
     "PRESETS",
     "START_RULES",
@@ -30,10 +32,6 @@ __all__ = [
     "check_fields",
     "load_toml",
 ]
-
-
-class ConfigError(ValueError):
-    """A configuration is wrong: an unknown key, a bad type or an impossible value."""
 
 
 @dataclass(frozen=True)
@@ -178,11 +176,8 @@ class HFOConfig:
         server = data.pop("server", {})
         if not isinstance(server, dict):
             raise ConfigError(f"[{where}] server must be a table of ServerParams fields")
-        _reject_unknown(ServerParams, server, f"{where}.server")
-        _reject_unknown(cls, data, where)
-        _check_types(cls, data, where)
-        _check_types(ServerParams, server, f"{where}.server")
-        return cls(**data, server=ServerParams(**server))
+        server = strict_from_dict(ServerParams, server, f"{where}.server")
+        return strict_from_dict(cls, {**data, "server": server}, where, also_allowed=["preset"])
 
     @classmethod
     def from_toml(cls, path: str | Path, table: str = "hfo") -> HFOConfig:
@@ -220,33 +215,6 @@ def check_fields(cfg: HFOConfig) -> None:
         value = getattr(cfg, name)
         if value <= 0:
             raise ConfigError(f"{name} = {value}: must be a positive number of cycles")
-
-
-def _reject_unknown(cls: type, data: dict[str, Any], where: str) -> None:
-    allowed = {f.name for f in dataclasses.fields(cls)}
-    if cls is HFOConfig:
-        allowed.add("preset")
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise ConfigError(f"[{where}] unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-
-
-def _check_types(cls: type, data: dict[str, Any], where: str) -> None:
-    types = {f.name: f.type for f in dataclasses.fields(cls)}
-    for key, value in data.items():
-        expected = types.get(key)
-        if expected in ("int", int):
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        elif expected in ("float", float):
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        elif expected in ("bool", bool):
-            ok = isinstance(value, bool)
-        elif expected in ("str", str):
-            ok = isinstance(value, str)
-        else:
-            continue
-        if not ok:
-            raise ConfigError(f"[{where}] {key} = {value!r}: expected {expected}")
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
