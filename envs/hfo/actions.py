@@ -117,6 +117,26 @@ class ActionSet:
         in_range = (action >= 0) & (action < self.num_actions)
         return in_range & ((action < self.num_on_ball) == has_ball)
 
+    def legalize(
+        self, action: torch.Tensor, has_ball: torch.Tensor, deciding: torch.Tensor, raises: bool
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Check the ``[B]`` actions of the ``deciding`` episodes (``[B]`` bool; the others'
+        actions are not used): raise ``ValueError`` naming the episodes of illegal ones
+        (``raises``), or replace them by SHORT_DRIBBLE with the ball and STAY without.
+        Returns ``(action [B], illegal [B] bool)``."""
+        illegal = ~self.is_legal(action, has_ball) & deciding
+        if bool(illegal.any()):
+            if raises:
+                bad = illegal.nonzero().squeeze(1)[:8].tolist()
+                last_on_ball = self.num_on_ball - 1
+                raise ValueError(
+                    f"illegal actions in episodes {bad}: on-ball actions (0..{last_on_ball}) need "
+                    "the ball in reach, off-ball moves need it out of reach; see 'action_mask'"
+                )
+            fallback = torch.where(has_ball, 1, self.num_on_ball)
+            action = torch.where(illegal, fallback, action)
+        return action, illegal
+
 
 @functools.lru_cache(maxsize=16)
 def _mask_rows(num_on_ball: int, num_actions: int, device: torch.device) -> torch.Tensor:
