@@ -38,6 +38,7 @@ __all__ = [
     "OffenseBehavior",
     "ScriptedPolicy",
     "ScriptedTeam",
+    "default_defense",
     "register_teammate",
     "resolve_teammate",
 ]
