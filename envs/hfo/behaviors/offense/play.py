@@ -14,6 +14,7 @@ for the ball, the others take up their positions.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 
@@ -27,6 +28,12 @@ from envs.hfo.skills import AgentPlan, Intercept, Plan, kick_to
 from envs.hfo.state import WorldState
 
 __all__ = ["style_offense"]
+
+
+CHASE_TOLERANCE = 0.3  # m, how near a chaser (or an awaiting receiver) goes to its point
+POSITION_TOLERANCE = 1.5  # m, ... and an attacker to its position
+CHASE_POWER = 100.0  # dash power of a chaser
+WAIT_CYCLES = 3  # a receiver that waits (come_to_ball 0) still meets a ball this near
 
 
 def style_offense(
@@ -50,45 +57,85 @@ def style_offense(
         ``agent``, ``[B]`` bool: player 0's kick sends the ball on its way this cycle.
     """
     n_off = state.num_offense
-    dev = state.pos.device
-    pos, vel, body = state.player_pos[:, :n_off], state.player_vel[:, :n_off], state.body[:, :n_off]
-    ball = state.ball_pos
-    in_reach = vec_norm(state.player_pos - ball[:, None]) <= server.kickable_area  # [B, P]
-    kickable = in_reach[:, :n_off]
-    anyone = in_reach.any(dim=1)  # [B]
-    lanes = torch.arange(n_off, device=dev)[None]  # [1, n_off]
+    in_reach = vec_norm(state.player_pos - state.ball_pos[:, None]) <= server.kickable_area
+    kickable = in_reach[:, :n_off]  # [B, n_off]
+    lanes = torch.arange(n_off, device=state.pos.device)[None]  # [1, n_off]
     scripted = kickable if agent is None else kickable & (lanes > 0)  # holders the script plays
+    receiver = torch.where(in_reach.any(dim=1), -1, memory.receiver)  # [B]
 
-    intent = torch.where(kickable, memory.intent[:, :n_off], int(Intent.NONE))
-    target, speed, pass_to = (
+    # 1. holders without an intent decide
+    intents = _Intents(
+        torch.where(kickable, memory.intent[:, :n_off], int(Intent.NONE)),
         memory.target[:, :n_off],
         memory.speed[:, :n_off],
         memory.pass_to[:, :n_off],
-    )
-    receiver = torch.where(anyone, -1, memory.receiver)
-    receive_at = memory.receive_at
-    counts = {"passes": memory.passes, "shots": memory.shots, "dribbles": memory.dribbles}
-    shot_distance = memory.shot_distance
-
-    # 1. holders without an intent decide
-    deciding = (scripted & (intent == Intent.NONE)).nonzero()
-    if deciding.shape[0] > 0:
-        b, p = deciding[:, 0], deciding[:, 1]
-        new_intent, new_target, new_speed, new_to = decide(b, p, state, params, server)
-        intent, target, speed, pass_to = (
-            intent.clone(),
-            target.clone(),
-            speed.clone(),
-            pass_to.clone(),
-        )
-        intent[b, p], target[b, p], speed[b, p], pass_to[b, p] = (
-            new_intent,
-            new_target,
-            new_speed,
-            new_to,
-        )
-
+    ).decided(scripted, state, params, server)
     # 2. off the ball: receivers and the quickest attacker go for the ball, the others position
+    plan, chasing = _off_ball(state, memory, params, icpt, server, kickable, receiver)
+    # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed, at its
+    # style's off-ball power (a holder stops the chase, so no awaiting receiver is chasing)
+    passing = scripted & (intents.intent == Intent.PASS)
+    awaits, aim = _awaited_passes(passing, intents.pass_to, intents.target, agent)
+    goal_to = torch.where(awaits[..., None], aim, plan.target)
+    tolerance = torch.where(awaits, CHASE_TOLERANCE, plan.tolerance)
+    power = plan.power
+    if agent is not None:  # player 0 goes where its agent says
+        goal_to = _with_agent_column(agent.move_to, goal_to)
+        tolerance = _with_agent_column(agent.tolerance, tolerance)
+        power = _with_agent_column(agent.power, power)
+    plan = Plan(goal_to, tolerance, power)
+
+    # 3. holders kick (or collect, or hold the ball in front of them); the agent's kicks last
+    plan, released, agent_released = _kicks(state, plan, scripted, intents, agent, server)
+    memory, intents = _count_kicks(state, memory, scripted, intents, released, receiver, server)
+    memory = _add_spread(state, memory, ~(kickable | chasing))
+    memory = memory.replace(
+        intent=_merge(memory.intent, intents.intent),
+        target=_merge(memory.target, intents.target),
+        speed=_merge(memory.speed, intents.speed),
+        pass_to=_merge(memory.pass_to, intents.pass_to),
+    )
+    return plan, memory, agent_released
+
+
+@dataclass(frozen=True)
+class _Intents:
+    """What each attacker of each episode means to do with the ball (``[B, n_off]``)."""
+
+    intent: torch.Tensor  # long, an Intent
+    target: torch.Tensor  # [B, n_off, 2] m, where its kick goes
+    speed: torch.Tensor  # m/cycle, at what speed
+    pass_to: torch.Tensor  # long, the receiver of its pass (itself otherwise)
+
+    def decided(
+        self, scripted: torch.Tensor, state: WorldState, params: torch.Tensor, server: ServerParams
+    ) -> _Intents:
+        """These intents with the scripted holders' (``[B, n_off]`` bool) that had none decided."""
+        deciding = (scripted & (self.intent == Intent.NONE)).nonzero()
+        if deciding.shape[0] == 0:
+            return self
+        b, p = deciding[:, 0], deciding[:, 1]
+        new = decide(b, p, state, params, server)
+        fields = [t.clone() for t in (self.intent, self.target, self.speed, self.pass_to)]
+        for full, value in zip(fields, new):
+            full[b, p] = value
+        return _Intents(*fields)
+
+
+def _off_ball(
+    state: WorldState,
+    memory: TeamMemory,
+    params: torch.Tensor,
+    icpt: Intercept,
+    server: ServerParams,
+    kickable: torch.Tensor,
+    receiver: torch.Tensor,
+) -> tuple[Plan, torch.Tensor]:
+    """The plan of the attackers off the ball, and ``[B, n_off]`` bool: who chases it. The
+    receiver of a kick, or else the attacker quickest to the ball, goes for it (nobody while a
+    teammate has it); the others go to their positions."""
+    n_off = state.num_offense
+    lanes = torch.arange(n_off, device=state.pos.device)[None]  # [1, n_off]
     goal_to = positions(state, params, server)  # [B, n_off, 2]
     cycles = icpt.cycles[:, :n_off]
     unchasing = lanes == style_param(params, "unchasing_player")[:, None]  # a knob
@@ -97,28 +144,33 @@ def style_offense(
     chaser = torch.where(kickable.any(dim=1), -1, chaser)  # a teammate has it: nobody chases
     chasing = lanes == chaser[:, None]  # [B, n_off]
     waits = (receiver[:, None] == lanes) & (style_param(params, "come_to_ball")[:, None] < 0.5)
-    waits &= cycles > 3
+    waits &= cycles > WAIT_CYCLES
     meet = torch.where(waits[..., None], memory.receive_at[:, None], icpt.point[:, :n_off])
     goal_to = torch.where(chasing[..., None], meet, goal_to)
-    tolerance = torch.where(chasing, 0.3, 1.5)
-    power = torch.where(chasing, 100.0, style_param(params, "off_ball_power")[:, None])
-    # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed, at its
-    # style's off-ball power (a holder stops the chase, so no awaiting receiver is chasing)
-    awaits, aim = _awaited_passes(scripted & (intent == Intent.PASS), pass_to, target, agent)
-    goal_to = torch.where(awaits[..., None], aim, goal_to)
-    tolerance = torch.where(awaits, 0.3, tolerance)
-    if agent is not None:  # player 0 goes where its agent says
-        goal_to = _with_agent_column(agent.move_to, goal_to)
-        tolerance = _with_agent_column(agent.tolerance, tolerance)
-        power = _with_agent_column(agent.power, power)
-    plan = Plan(goal_to, tolerance, power)
+    tolerance = torch.where(chasing, CHASE_TOLERANCE, POSITION_TOLERANCE)
+    power = torch.where(chasing, CHASE_POWER, style_param(params, "off_ball_power")[:, None])
+    return Plan(goal_to, tolerance, power), chasing
 
-    # 3. holders kick (or collect, or hold the ball in front of them); the agent's kicks last
+
+def _kicks(
+    state: WorldState,
+    plan: Plan,
+    scripted: torch.Tensor,
+    intents: _Intents,
+    agent: AgentPlan | None,
+    server: ServerParams,
+) -> tuple[Plan, torch.Tensor, torch.Tensor | None]:
+    """``plan`` with the kicks of the H scripted holders (a holder without an intent keeps the
+    ball at its feet) and the agent's. Returns the plan, ``[H]`` bool: each holder's kick sends
+    the ball on its way, and with ``agent`` ``[B]`` bool: the agent's does."""
+    n_off = state.num_offense
+    pos, vel, body = state.player_pos[:, :n_off], state.player_vel[:, :n_off], state.body[:, :n_off]
+    ball = state.ball_pos
     kicking = scripted.nonzero()
     b, p = kicking[:, 0], kicking[:, 1]
-    holding = intent[b, p] == Intent.NONE
-    k_target = torch.where(holding[:, None], pos[b, p], target[b, p])
-    k_speed = torch.where(holding, 0.0, speed[b, p])
+    holding = intents.intent[b, p] == Intent.NONE
+    k_target = torch.where(holding[:, None], pos[b, p], intents.target[b, p])
+    k_speed = torch.where(holding, 0.0, intents.speed[b, p])
     agent_released = None if agent is None else torch.zeros_like(agent.kicks)  # [B]
     if agent is not None:
         a = agent.kicks.nonzero().squeeze(1)  # [K]
@@ -127,6 +179,7 @@ def style_offense(
         k_speed = torch.cat((k_speed, agent.kick_speed[a]))
     else:
         a, b_all, p_all = None, b, p
+    released = torch.zeros(0, dtype=torch.bool, device=ball.device)
     if b_all.shape[0] > 0:
         kick, released_all = kick_to(
             pos[b_all, p_all],
@@ -138,20 +191,40 @@ def style_offense(
             k_speed,
             server,
         )
-        plan = Plan(goal_to, tolerance, power, (b_all, p_all), kick)
+        plan = Plan(plan.target, plan.tolerance, plan.power, (b_all, p_all), kick)
         if a is not None:
             agent_released = agent_released.index_put((a,), released_all[b.shape[0] :])
+        released = released_all[: b.shape[0]] & ~holding
+    return plan, released, agent_released
+
+
+def _count_kicks(
+    state: WorldState,
+    memory: TeamMemory,
+    scripted: torch.Tensor,
+    intents: _Intents,
+    released: torch.Tensor,
+    receiver: torch.Tensor,
+    server: ServerParams,
+) -> tuple[TeamMemory, _Intents]:
+    """Count the kicks the H scripted holders made (``released`` ``[H]`` bool), tell their
+    receivers (a shot has none), and clear those holders' intents (they decide afresh at the
+    next touch)."""
+    kicking = scripted.nonzero()
+    b, p = kicking[:, 0], kicking[:, 1]
+    counts = {"passes": memory.passes, "shots": memory.shots, "dribbles": memory.dribbles}
+    shot_distance, receive_at = memory.shot_distance, memory.receive_at
     if kicking.shape[0] > 0:
-        released = released_all[: b.shape[0]]
-        released &= ~holding & ~state.done[b]  # ended (frozen) episodes count nothing more
-        done_kind = torch.where(released, intent[b, p], int(Intent.NONE))
+        released = released & ~state.done[b]  # ended (frozen) episodes count nothing more
+        done_kind = torch.where(released, intents.intent[b, p], int(Intent.NONE))
         for name, kind in (
             ("passes", Intent.PASS),
             ("shots", Intent.SHOOT),
             ("dribbles", Intent.DRIBBLE),
         ):
             counts[name] = counts[name].index_add(0, b, (done_kind == kind).int())
-        goal_dist = vec_norm(torch.tensor([server.goal_line_x, 0.0], device=dev) - ball[b])
+        goal = torch.tensor([server.goal_line_x, 0.0], device=b.device)
+        goal_dist = vec_norm(goal - state.ball_pos[b])
         shot_distance = shot_distance.index_add(
             0, b, torch.where(done_kind == Intent.SHOOT, goal_dist, 0.0)
         )
@@ -159,33 +232,30 @@ def style_offense(
         if gone.numel() > 0:
             receiver, receive_at = receiver.clone(), receive_at.clone()
             bg, pg = b[gone], p[gone]
-            receiver[bg] = torch.where(done_kind[gone] == Intent.SHOOT, -1, pass_to[bg, pg])
-            receive_at[bg] = target[bg, pg]
-            intent = intent.clone()
-            intent[b[gone], p[gone]] = int(Intent.NONE)  # decide afresh at the next touch
+            shot = done_kind[gone] == Intent.SHOOT
+            receiver[bg] = torch.where(shot, -1, intents.pass_to[bg, pg])
+            receive_at[bg] = intents.target[bg, pg]
+            intent = intents.intent.clone()
+            intent[bg, pg] = int(Intent.NONE)
+            intents = _Intents(intent, intents.target, intents.speed, intents.pass_to)
+    memory = memory.replace(
+        receiver=receiver, receive_at=receive_at, shot_distance=shot_distance, **counts
+    )
+    return memory, intents
 
-    # spread of the off-ball attackers (for the behaviour report), over the cycles in game
+
+def _add_spread(state: WorldState, memory: TeamMemory, off_ball: torch.Tensor) -> TeamMemory:
+    """Add this cycle's spread of the off-ball attackers (``[B, n_off]`` bool; their mean
+    distance from the ball, for the behaviour report) over the episodes in game."""
+    n_off = state.num_offense
     live = ~state.done
-    off_ball = ~(kickable | chasing)
-    dist = vec_norm(pos - ball[:, None])
+    dist = vec_norm(state.player_pos[:, :n_off] - state.ball_pos[:, None])
     n_free = off_ball.sum(dim=1)
     spread = torch.where(n_free > 0, (dist * off_ball).sum(dim=1) / n_free.clamp_min(1), 0.0)
-
-    memory = memory.replace(
-        intent=_merge(memory.intent, intent),
-        target=_merge(memory.target, target),
-        speed=_merge(memory.speed, speed),
-        pass_to=_merge(memory.pass_to, pass_to),
-        receiver=receiver,
-        receive_at=receive_at,
-        passes=counts["passes"],
-        shots=counts["shots"],
-        dribbles=counts["dribbles"],
-        shot_distance=shot_distance,
+    return memory.replace(
         spread=memory.spread + spread * live,
         spread_cycles=memory.spread_cycles + ((n_free > 0) & live).int(),
     )
-    return plan, memory, agent_released
 
 
 def _awaited_passes(
