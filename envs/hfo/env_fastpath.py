@@ -112,13 +112,20 @@ class DirectPaths:
     def stepped(self, out: TensorDictBase) -> None:
         """A step returned ``out``."""
 
-    def take_emitted(self, mask: torch.Tensor | None) -> None:
+    def take_emitted(self, mask: torch.Tensor | None) -> Emitted | None:
+        """What the last step returned, when a reset of ``mask`` may reuse it (never here)."""
         return None
 
-    def reset_observation(self, mask, restarts, emitted) -> TensorDict | None:
+    def reset_observation(
+        self, mask: torch.Tensor | None, restarts: Restarts | None, emitted: Emitted | None
+    ) -> TensorDict | None:
+        """The reset's observation built from the step's (None here: :meth:`HFOEnv._observe`)."""
         return None
 
-    def merge_reset(self, tensordict, tensordict_reset) -> TensorDictBase | None:
+    def merge_reset(
+        self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase | None:
+        """The caller's tensordict merged with the reset's (None here: torchrl's merge)."""
         return None
 
 

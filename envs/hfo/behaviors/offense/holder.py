@@ -205,7 +205,7 @@ def _passable(
         style_param(style, "forward_only")[:, None] < 0.5
     )
     allowed = (style_param(style, "no_passes") < 0.5)[:, None]
-    return ~barred & forward_ok & inside(lead, server) & allowed
+    return ~barred & forward_ok & _inside(lead, server) & allowed
 
 
 def _choose_pass(
@@ -237,7 +237,7 @@ def _choose_dribble(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.return_types.min]:
     """The best safe dribble: ``(can_dribble [H], best [H], least risky dribble inside the field
     (values, indices))``; dribbles are scored by how goalward they go, then how safe."""
-    ok = inside(drib, server)
+    ok = _inside(drib, server)
     safe = ok & (margin <= -style_param(style, "dribble_safety")[:, None])
     safety = (-margin).clamp(max=SAFE_ENOUGH)  # beyond it, safer is no better
     turns = torch.tensor(DRIBBLE_TURNS, device=drib.device)
@@ -249,7 +249,7 @@ def _choose_dribble(
     return can_dribble, best, torch.where(ok, margin, math.inf).min(dim=1)
 
 
-def inside(points: torch.Tensor, server: ServerParams) -> torch.Tensor:
+def _inside(points: torch.Tensor, server: ServerParams) -> torch.Tensor:
     """``[..., 2]`` -> ``[...]``: a kick target safely inside the half field (clear of the
     midline, the touchlines and the goal line, where a ball that rolls on goes out)."""
     x, y = points[..., 0], points[..., 1]
