@@ -7,7 +7,7 @@ import time
 import torch
 from tqdm import tqdm
 
-from envs.hfo.behaviors import ScriptedMatch, ScriptedTeam
+from envs.hfo.behaviors.match import play_scripted
 from envs.hfo.params import HFOConfig
 from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.seeds import derive_seed
@@ -40,16 +40,11 @@ def down_one(exp: ExperimentConfig, spec: TaskSpec, trials: int, episodes: int) 
     base = exp.hfo_config()
     config = HFOConfig.from_dict({**exp.hfo, "num_offense": base.num_offense - 1}, where="hfo")
     seed = derive_seed(exp.seed, "eval.down_one")
-    team = ScriptedTeam(config, list(exp.env.teammates), device=exp.device)
     generator = torch.Generator().manual_seed(seed)
     types = torch.randint(0, len(exp.env.teammates), (trials,), generator=generator)
     batch = types.repeat_interleave(episodes).to(exp.device)
-    match = ScriptedMatch(
-        config, team, batch, len(batch), device=exp.device, seed=seed, autoreset=False
-    )
-    while not bool(match.state.done.all()):
-        match.step()
-    scored = (match.state.status == spec.goal_status).reshape(trials, episodes)
+    played = play_scripted(config, list(exp.env.teammates), batch, seed=seed, device=exp.device)
+    scored = (played.status == spec.goal_status).reshape(trials, episodes)
     return EvalResult("down_one", scored.cpu(), types)
 
 
