@@ -2,13 +2,15 @@
 
 One cycle (rcssserver ``Stadium::step`` order, see ``shared/DESIGN.md`` §1):
 
-1. commands: a turn changes the body angle at once; a dash pushes the player and costs stamina;
-   a kick pushes the ball if it is within the kickable area;
+1. commands (ignored for a player a tackle froze): a turn changes the body angle at once; a dash
+   pushes the player and costs stamina; a kick pushes the ball if it is within the kickable
+   area; a tackle may push the ball and freezes its player; the goalie's catch moves it next to
+   the ball (:mod:`envs.hfo.tackle`);
 2. movement of every object: cap the acceleration, ``v += a``, cap the speed, add noise
-   (random direction, length ``U[0, rand |v|]``), ``x += v``, ``v *= decay``;
+   (random direction, length ``U[0, rand |v|]``), bounce off the goal posts (the rest of the
+   move reflected, :func:`bounce_off_posts`), ``x += v``, ``v *= decay``;
 3. collisions: overlapping ball-player (< 0.385 m) and player-player (< 0.6 m) pairs are pushed
-   apart about their midpoint and their velocities multiplied by -0.1; the ball bounces off the
-   goal posts of the attacked goal;
+   apart about their midpoint and their velocities multiplied by -0.1;
 4. (the referee, in :mod:`envs.hfo.referee`);
 5. stamina, effort and recovery.
 
@@ -24,9 +26,11 @@ import torch
 
 from envs.hfo.params import ServerParams
 from envs.hfo.state import Command, Commands, WorldState
+from envs.hfo.tackle import apply_tackles, goalie_catch
 
 __all__ = [
     "ObjectTable",
+    "bounce_off_posts",
     "dash_dir_rate",
     "kick_effective_power",
     "move_objects",
@@ -83,7 +87,9 @@ class ObjectTable:
     pair_contact: torch.Tensor  # [K] centre distance below which the pair collides
     pair_contact2: torch.Tensor  # [K] its square
     tie_break: torch.Tensor  # [2] push direction for exactly coincident objects
-    posts: torch.Tensor  # [2, 2] goal post centres of the attacked goal
+    posts: torch.Tensor  # [2, 2] goal post centres of the attacked goal, (52.44, +-7.07)
+    post_contact: torch.Tensor  # [N] post radius + object radius
+    post_reach: torch.Tensor  # [N] m, objects farther than this (per axis) from a post miss it
     limit: torch.Tensor  # [N, 2] |x|, |y| bounds (players: pitch + margin; ball: none)
 
     @classmethod
@@ -97,10 +103,10 @@ class ObjectTable:
 
         pair_i, pair_j = torch.triu_indices(num_players, num_players, offset=1, device=device) + 1
         contact = torch.full(pair_i.shape, 2 * server.player_size, device=device)
-        half = server.goal_half_width
-        posts = torch.tensor(
-            [[server.goal_line_x, half], [server.goal_line_x, -half]], device=device
-        )
+        posts = torch.tensor(server.post_centres, device=device)
+        size = column(server.ball_size, server.player_size)[:, 0]
+        speed = column(server.ball_speed_max, server.player_speed_max)[:, 0]
+        post_contact = server.goal_post_radius + size
         limit = torch.tensor(
             [
                 server.pitch_length / 2 + server.pitch_margin,
@@ -120,6 +126,8 @@ class ObjectTable:
             pair_contact2=contact.square(),
             tie_break=torch.tensor([1.0, 0.0], device=device),
             posts=posts,
+            post_contact=post_contact,
+            post_reach=post_contact + speed * 1.2 + 0.1,  # speed x (1 + rand) plus a margin
             limit=limit,
         )
 
@@ -213,7 +221,8 @@ def move_objects(
     table: ObjectTable,
     noise: torch.Tensor | None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """rcssserver ``MPObject::_inc`` for every object.
+    """rcssserver ``MPObject::_inc`` for every object: accelerate, cap, add noise, bounce off the
+    goal posts (:func:`bounce_off_posts`), move, decay.
 
     Args:
         pos, vel, accel: ``[B, N, 2]``.
@@ -230,11 +239,61 @@ def move_objects(
     if noise is not None:
         length = noise[0] * table.rand[:, 0] * speed.squeeze(-1).clamp(max=table.speed_max[:, 0])
         vel = vel + polar(length, noise[1] * 360.0)
-    pos = pos + vel
+    pos, vel = bounce_off_posts(pos, vel, table)
     vel = vel * table.decay
     # snap velocities that decayed below 1e-12 m/cycle to 0: left alone they become float32
     # denormals within ~100 cycles at rest, and denormal arithmetic is ~10x slower on CPUs
     return pos, vel * (vel.abs() > 1e-12)
+
+
+def bounce_off_posts(
+    pos: torch.Tensor, vel: torch.Tensor, table: ObjectTable
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Move every object by its velocity, bouncing off the attacked goal's posts as rcssserver's
+    ``MPObject::_inc`` does (object.cpp): the post nearest an object (by the sign of its y) is
+    a circle of radius post radius + object radius; an object that starts inside it is put on
+    its edge with its velocity's radial part pointing out; an object whose move enters it stops
+    there and the rest of the move, and the velocity, are reflected off it in the same cycle.
+
+    Only objects near a post are worked on (few are).
+
+    Args:
+        pos: ``[B, N, 2]`` before the move; vel: ``[B, N, 2]`` this cycle's velocity.
+
+    Returns:
+        The moved positions and the velocities (before the decay), ``[B, N, 2]`` each.
+    """
+    moved = pos + vel
+    post_x, post_y = table.posts[0, 0], table.posts[0, 1]
+    near = ((pos[..., 0] - post_x).abs() < table.post_reach) & (
+        (pos[..., 1].abs() - post_y).abs() < table.post_reach
+    )  # [B, N]
+    hit = near.nonzero()  # [H, 2] (episode, object)
+    if hit.shape[0] == 0:
+        return moved, vel
+    b, n = hit[:, 0], hit[:, 1]
+    p, v = pos[b, n], vel[b, n]  # [H, 2]
+    radius = table.post_contact[n].unsqueeze(-1)  # [H, 1]
+    centre = torch.where((p[:, 1] >= 0).unsqueeze(-1), table.posts[0], table.posts[1])  # [H, 2]
+    # 1. inside the post: onto its edge, the velocity's radial part outwards
+    d = p - centre
+    dist = vec_norm(d).unsqueeze(-1)
+    out = torch.where(dist > 1e-9, d / dist.clamp_min(1e-9), table.tie_break)
+    inside = dist < radius
+    p = torch.where(inside, centre + out * radius, p)
+    radial = (v * out).sum(-1, keepdim=True)
+    v = torch.where(inside & (radial < 0), v - 2.0 * radial * out, v)
+    # 2. the move enters the post: stop on it, reflect the rest of the move and the velocity
+    enters, t = segment_entry(p - centre, v, radius.squeeze(-1))
+    at = p + t.unsqueeze(-1) * v
+    normal = (at - centre) / radius
+    v_ref = v - 2.0 * (v * normal).sum(-1, keepdim=True) * normal
+    bounced = at + normal * 1e-4 + (1.0 - t).unsqueeze(-1) * v_ref
+    enters = enters.unsqueeze(-1)
+    moved, vel = moved.clone(), vel.clone()
+    moved[b, n] = torch.where(enters, bounced, p + v)
+    vel[b, n] = torch.where(enters, v_ref, v)
+    return moved, vel
 
 
 def segment_entry(rel0: torch.Tensor, move: torch.Tensor, radius: float | torch.Tensor):
@@ -272,7 +331,6 @@ def _push_apart(pos, factor, b, i, j, d, contact, table: ObjectTable, server: Se
 
 
 def resolve_collisions(
-    prev_pos: torch.Tensor,
     pos: torch.Tensor,
     vel: torch.Tensor,
     table: ObjectTable,
@@ -286,14 +344,11 @@ def resolve_collisions(
       about their midpoint, as in play-on ``Stadium::calcCollisionPos``.
     * Player and player: pairs closer than 0.6 m are pushed apart about their midpoint (one pass;
       rcssserver iterates up to 10 times, one pass separates every pair that overlaps no third).
-    * Ball and goal post: the ball's path is swept against the two posts of the attacked goal; a
-      ball that reaches a post stops at its surface and its velocity is mirrored off it.
 
     Collisions are rare, so the work after the first test is done on the colliding entries only.
 
     Args:
-        prev_pos: ``[B, N, 2]`` positions before the movement.
-        pos, vel: ``[B, N, 2]`` after the movement.
+        pos, vel: ``[B, N, 2]`` after the movement (and the posts, :func:`bounce_off_posts`).
     """
     factor = None  # [B, N] velocity factor, built on the first collision
 
@@ -317,25 +372,6 @@ def resolve_collisions(
     if factor is not None:
         vel = vel * factor[..., None]
 
-    # ball vs goal posts: only balls near the goal line are swept
-    near = ((pos[:, 0, 0] - server.goal_line_x).abs() < server.ball_speed_max + 0.2).nonzero()[:, 0]
-    if near.shape[0] > 0:
-        start, move = prev_pos[near, 0], pos[near, 0] - prev_pos[near, 0]  # [H, 2]
-        radius = server.goal_post_radius + server.ball_size
-        hit, t = segment_entry(start[:, None] - table.posts, move[:, None], radius)  # [H, 2]
-        t = torch.where(hit, t, 2.0)
-        first_t, post = t.min(dim=1)  # [H]
-        bounced = (first_t <= 1.0).nonzero()[:, 0]
-        if bounced.shape[0] > 0:
-            h = near[bounced]
-            at = start[bounced] + first_t[bounced, None] * move[bounced]  # [H', 2]
-            normal = at - table.posts[post[bounced]]
-            normal = normal / vec_norm(normal).unsqueeze(-1).clamp_min(1e-9)
-            v = vel[h, 0]
-            vn = (v * normal).sum(-1, keepdim=True).clamp(max=0.0)
-            pos, vel = pos.clone(), vel.clone()
-            pos[h, 0] = table.posts[post[bounced]] + normal * (radius + 1e-4)
-            vel[h, 0] = v - 2.0 * vn * normal
     return pos, vel
 
 
@@ -350,20 +386,31 @@ def step_physics(
     server: ServerParams,
     table: ObjectTable,
     generator: torch.Generator | None,
+    noisy: bool | None = None,
 ) -> WorldState:
-    """Advance every episode by one cycle of physics (no referee). ``generator=None``: no noise.
+    """Advance every episode by one cycle of physics (no referee).
+
+    Args:
+        generator: the source of every random draw; None: no noise, and the tackle's success
+            draw is replaced by its median (see :mod:`envs.hfo.tackle`).
+        noisy: add the movement, turn, kick and tackle noise (default: when a generator is
+            given). HFO's --deterministic zeroes these (player_rand, ball_rand, kick_rand) but
+            keeps the tackle's and the catch's success draws, so the simulator passes its
+            generator with ``noisy=False`` then.
 
     The counters and the status are left as they are; :func:`envs.hfo.referee.judge` updates them.
     """
     batch, n = state.pos.shape[:2]
     players = n - 1
     dev = state.pos.device
-    noisy = generator is not None
+    noisy = (generator is not None) if noisy is None else (noisy and generator is not None)
     if noisy:
         u_turn = torch.rand(batch, players, generator=generator, device=dev)
         u_move = torch.rand(2, batch, n, generator=generator, device=dev)  # length, direction
 
-    kind = commands.kind
+    # a player frozen by a tackle ignores its command (rcssserver M_command_done)
+    frozen = state.tackle_freeze > 0  # [B, P]
+    kind = torch.where(frozen, int(Command.NONE), commands.kind)
     is_dash = (kind == Command.DASH).to(state.pos.dtype)  # [B, P] 0/1 (cheaper than torch.where)
     is_turn = (kind == Command.TURN).to(state.pos.dtype)
     is_kick = kind == Command.KICK
@@ -371,6 +418,7 @@ def step_physics(
     player_speed = vec_norm(state.vel[:, 1:])  # [B, P]
     power = commands.power.clamp(server.min_power, server.max_power)  # [B, P]
     angle = commands.angle.clamp(server.min_moment, server.max_moment)  # [B, P] deg
+    rel = state.pos[:, :1] - player_pos  # [B, P, 2] player -> ball, at the start of the cycle
 
     # 1a. turn: the body angle changes at once
     turned = turn_amount(angle, player_speed, server, u_turn if noisy else None)
@@ -392,7 +440,6 @@ def step_physics(
     player_accel = polar(dash_accel, dash_dir)  # [B, P, 2]
 
     # 1c. kick: only a ball within the kickable area moves (few players can kick: work on those)
-    rel = state.pos[:, :1] - player_pos  # [B, P, 2] player -> ball
     kicking = (is_kick & (vec_norm2(rel) <= server.kickable_area**2)).nonzero()  # [H, 2]
     ball_accel = torch.zeros(batch, 1, 2, device=dev, dtype=state.pos.dtype)
     if kicking.shape[0] > 0:
@@ -414,10 +461,24 @@ def step_physics(
             kick = kick + polar(u_kick[0] * bound, u_kick[1] * 360.0)
         ball_accel = ball_accel.index_add(0, b, kick[:, None, :])  # kicks on one ball add up
 
-    # 2. movement, 3. collisions
+    # 1d. tackle: every attempt freezes its player; a success pushes the ball
+    tackling = kind == Command.TACKLE  # [B, P]
+    freeze = torch.where(tackling, server.tackle_cycles - 1, (state.tackle_freeze - 1).clamp_min(0))
+    tackles = apply_tackles(
+        rel, state.body, tackling, angle, state.vel[:, 0], server, generator, noisy
+    )
+    if tackles is not None:
+        ball_accel = ball_accel.index_add(0, tackles[0], tackles[1][:, None, :])
+
+    # 1e. catch: the goalie (first defender) only, outside a catch ban; a catch moves it
+    pos, vel, body, player_accel, ball_accel, catch_ban = goalie_catch(
+        state, kind, angle, body, player_accel, ball_accel, server, generator
+    )
+
+    # 2. movement (and the posts), 3. collisions
     accel = torch.cat((ball_accel, player_accel), dim=1)  # [B, N, 2]
-    pos, vel = move_objects(state.pos, state.vel, accel, table, u_move if noisy else None)
-    pos, vel = resolve_collisions(state.pos, pos, vel, table, server)
+    pos, vel = move_objects(pos, vel, accel, table, u_move if noisy else None)
+    pos, vel = resolve_collisions(pos, vel, table, server)
     pos = torch.maximum(torch.minimum(pos, table.limit), -table.limit)
 
     # 5. stamina (the referee between 3 and 5 does not read it)
@@ -432,4 +493,6 @@ def step_physics(
         effort=effort,
         recovery=recovery,
         capacity=capacity,
+        tackle_freeze=freeze.to(state.tackle_freeze.dtype),
+        catch_ban=catch_ban,
     )

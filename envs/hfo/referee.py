@@ -1,43 +1,92 @@
 """The HFO referee: start positions and end statuses, batched over episodes.
 
-End statuses are checked every cycle in HFO's order (``HFORef::analyse``):
+Two rule sets (``HFOConfig.referee``):
 
-1. ``GOAL`` -- the ball crossed x = 52.585 (goal line + ball radius) with |y| <= 7.07 (half goal
-   width + post radius) at the crossing point, found by interpolating its last move;
-2. ``OUT_OF_BOUNDS`` -- the ball is wholly past a line of the half field (x < -0.085,
-   x > 52.585 outside the goal, |y| > 34.085);
-3. ``CAPTURED_BY_DEFENSE`` -- the goalie is within the kickable distance (1.085 m) of the ball
-   (at once: it catches), or field defenders had it within reach on ``defender_capture_cycles``
-   cycles since an offense player last did (a contested ball, with an offense player in reach
-   too, counts for the offense);
-4. ``OUT_OF_TIME`` -- no player within reach for ``untouched_time`` cycles, or ``time_limit``
-   cycles elapsed.
+**``hfo``** -- rcssserver's ``HFORef::analyse`` (referee.cpp, HFO mode; the default). Each
+cycle, after the movement, the first that holds:
 
-A cycle that satisfies several takes the first: a ball crossing the goal line between the posts is
-a GOAL even if a defender reached it in the same cycle (HFO decides so, the paper is silent).
+1. ``GOAL`` -- the ball crossed x = 52.585 (goal line + ball radius) this cycle with |y| <= 7.07
+   (half goal width + post radius) where its move crosses that line (``Referee::crossGoalLine``);
+2. ``OUT_OF_BOUNDS`` -- the ball's centre *at the end of the previous cycle* was outside the half
+   field 0 <= x <= 52.5, |y| <= 34 (``inHFOArea(M_prev_ball_pos)``: declared one cycle late);
+3. ``CAPTURED_BY_DEFENSE`` -- ``defender_capture_cycles`` (2, ``TURNOVER_TIME``) cycles with a
+   defender in reach were counted *before* this cycle (declared the cycle after the second);
+4. ``OUT_OF_TIME`` -- the untouched count from before this cycle exceeds ``untouched_time``
+   (declared on the 102nd untouched cycle with 100), or more than ``time_limit`` cycles elapsed;
+5. otherwise the possession scan: a player is in reach when strictly closer than 1.085 m. The
+   scan visits the offense, then the defense goalie first (rcssserver's player list: left team,
+   then right, by uniform number) and stops at the first defender in reach: a defender in reach
+   adds one to the defense count, an attacker in reach resets it (so a ball both an attacker and a
+   field defender reach counts for the offense); the goalie in reach captures at once, contested
+   or not; anyone in reach resets the untouched count.
+
+**``paper_2015``** -- LARG/HFO's early-2015 ``bin/Trainer.py`` (git b8a5eef .. 3bc47bf), which the
+paper ran, on the ball's current position: ``GOAL`` when x > 52.5 and |y| <= 7.01 (the June 2015
+fix; ``wide_goal``: |y| < 14.02, the original test); ``OUT_OF_BOUNDS`` when x < -0.1, x > 52.5 or
+|y| > 34; ``CAPTURED_BY_DEFENSE`` when a defender has been the only player within 1.6275 m
+(``HOLD_FACTOR`` 1.5 x 1.085) of the ball for 2 consecutive cycles (``calcBallHolder``; the goalie
+is not special); ``OUT_OF_TIME`` when nobody has held the ball so (any side) for more than
+``untouched_time`` cycles, or after ``time_limit`` cycles (the paper's 50 s). Not reproduced: the
+trainer's 5 set-up frames in which no trial ends, and its untouched clock that carried over from
+the previous trial.
+
+Where the two differ from rcssserver's physics: nothing else here; the catch (a caught ball is
+not held in HFO mode) is described in :mod:`envs.hfo.tackle`.
 """
 
 from __future__ import annotations
 
 import torch
 
-from envs.hfo.params import START_RULES, HFOConfig
+from envs.hfo.params import HFO_OFFSETS, START_RULES, HFOConfig
 from envs.hfo.physics import vec_norm2
 from envs.hfo.state import Side, Status, WorldState
 
-__all__ = ["judge", "sample_start"]
+__all__ = ["PAPER_HOLD_FACTOR", "judge", "offense_slots", "sample_start"]
+
+#: The early-2015 trainer's hold distance factor (Trainer.py ``HOLD_FACTOR``): a player holds the
+#: ball within 1.5 x kickable area = 1.6275 m.
+PAPER_HOLD_FACTOR = 1.5
+#: The early-2015 trainer's out-of-bounds line behind the midline (``_allowedBallX[0]``), m.
+PAPER_BACK_LINE = -0.1
+
+
+def offense_slots(
+    config: HFOConfig, batch_size: int, generator: torch.Generator, device="cpu"
+) -> torch.Tensor:
+    """``[B, n_off]`` long: the start slot of each attacker under the config's start rules.
+
+    ``square``: a random permutation of the square's 4 vertices per episode (reused beyond 4);
+    ``shuffled_offsets``: a random permutation of the 10 :data:`HFO_OFFSETS` per episode
+    (``HFORef::resetField``'s ``random_shuffle``), attacker i on the i-th; ``fixed_offsets``:
+    attacker i on offset i (the early trainer). Slots index :func:`_slot_offsets`.
+    """
+    kind = START_RULES[config.start_rules]["offense"]
+    n_off = config.num_offense
+    ranks = torch.arange(n_off, device=device)
+    if kind == "fixed_offsets":
+        return (ranks % len(HFO_OFFSETS)).expand(batch_size, n_off)
+    count = 4 if kind == "square" else len(HFO_OFFSETS)
+    order = torch.rand(batch_size, count, generator=generator, device=device).argsort(dim=1)
+    return order[:, ranks % count]
+
+
+def _slot_offsets(kind: str, device) -> torch.Tensor:
+    """``[S, 2]`` offsets (in half square edges) of the slots of an offense start rule."""
+    if kind == "square":
+        return torch.tensor([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]], device=device)
+    return torch.tensor(HFO_OFFSETS, dtype=torch.float32, device=device)
 
 
 def sample_start(
     config: HFOConfig, batch_size: int, generator: torch.Generator, device="cpu"
 ) -> WorldState:
-    """B fresh episodes under the config's start rules (the paper's by default).
+    """B fresh episodes under the config's start rules (:data:`START_RULES`).
 
-    Ball: x ~ U[min, max] * 52.5 (the paper: [0, 13.125]), |y| <= 0.8 * 34. Offense: on distinct
-    random vertices of a square of edge 0.2 * 105 m centred on the ball (vertices reused beyond
-    four players), each shifted by U[0, 0.1 * 105] on each axis, clamped to the half field.
-    Goalie: at the goal centre (52.5, 0). Other defenders: x ~ U[0.5, 1] * 52.5 (the paper),
-    |y| <= 0.8 * 34. Bodies face uniformly random directions; every object is at rest.
+    Ball: x ~ U[ball_x], |y| <= 0.8 * 34. Offense: attacker i at ball + 10.5 m x (offset of its
+    slot, :func:`offense_slots`) + U[0, 10.5] m on each axis, clamped to the rule's bounds.
+    Goalie: at the goal centre (52.5, 0). Other defenders: x ~ U[defense_x], |y| <= 0.8 * 34.
+    Bodies face uniformly random directions; every object is at rest.
     """
     sp = config.server
     rules = START_RULES[config.start_rules]
@@ -49,26 +98,18 @@ def sample_start(
         return low + (high - low) * torch.rand(shape, generator=generator, device=device)
 
     ball = torch.stack(
-        (
-            uniform(
-                (batch_size,),
-                rules["ball_x_min_frac"] * half_len,
-                rules["ball_x_max_frac"] * half_len,
-            ),
-            uniform((batch_size,), -y_span, y_span),
-        ),
+        (uniform((batch_size,), *rules["ball_x"]), uniform((batch_size,), -y_span, y_span)),
         dim=-1,
     )  # [B, 2]
 
-    # offense: a random permutation of the square's 4 vertices per episode
     half_edge = 0.5 * config.offense_square_frac * sp.pitch_length
-    corners = torch.tensor([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]], device=device)
-    order = torch.rand(batch_size, 4, generator=generator, device=device).argsort(dim=1)  # [B, 4]
-    slot = order[:, torch.arange(n_off, device=device) % 4]  # [B, n_off]
+    slots = offense_slots(config, batch_size, generator, device)  # [B, n_off]
     shift = uniform((batch_size, n_off, 2), 0.0, config.offense_shift_frac * sp.pitch_length)
-    offense = ball[:, None, :] + corners[slot] * half_edge + shift
+    offense = ball[:, None, :] + _slot_offsets(rules["offense"], device)[slots] * half_edge + shift
+    x_lo, x_hi = rules["offense_x"]
+    y_hi = rules["offense_y"]
     offense = torch.stack(
-        (offense[..., 0].clamp(0.0, half_len), offense[..., 1].clamp(-half_wid, half_wid)), dim=-1
+        (offense[..., 0].clamp(x_lo, x_hi), offense[..., 1].clamp(-y_hi, y_hi)), dim=-1
     )
 
     players = [offense]
@@ -78,11 +119,7 @@ def sample_start(
     if n_def > 1:
         field = torch.stack(
             (
-                uniform(
-                    (batch_size, n_def - 1),
-                    rules["defense_x_min_frac"] * half_len,
-                    rules["defense_x_max_frac"] * half_len,
-                ),
+                uniform((batch_size, n_def - 1), *rules["defense_x"]),
                 uniform((batch_size, n_def - 1), -y_span, y_span),
             ),
             dim=-1,
@@ -97,58 +134,107 @@ def judge(prev_ball: torch.Tensor, state: WorldState, config: HFOConfig) -> Worl
     """Advance the counters by one cycle and set the status of episodes still in game.
 
     Args:
-        prev_ball: ``[B, 2]`` the ball's position before this cycle's movement.
+        prev_ball: ``[B, 2]`` the ball's position before this cycle's movement (HFORef's
+            ``M_prev_ball_pos``).
         state: the state after this cycle's physics.
 
     Returns:
-        ``state`` with ``cycle``, ``untouched``, ``defense_hold`` and ``status`` updated.
-        Episodes that had already ended keep their status.
+        ``state`` with ``cycle``, ``untouched``, ``defense_hold``, ``holder``, ``hold_cycles``
+        and ``status`` updated. Episodes that had already ended keep their status.
     """
+    if config.referee == "paper_2015":
+        return _judge_paper_2015(state, config)
     sp = config.server
     ball = state.ball_pos  # [B, 2]
     goal_x = sp.goal_line_x + sp.ball_size
+    half = (sp.goal_width if config.wide_goal else sp.goal_half_width) + sp.goal_post_radius
 
     # 1. goal: interpolate the crossing point of x = goal_x along the last move
     dx = ball[:, 0] - prev_ball[:, 0]
     crossed = (ball[:, 0] > goal_x) & (prev_ball[:, 0] <= goal_x)
     t = (goal_x - prev_ball[:, 0]) / torch.where(crossed, dx, 1.0)
     y_cross = prev_ball[:, 1] + t * (ball[:, 1] - prev_ball[:, 1])
-    goal = crossed & (y_cross.abs() <= sp.goal_half_width + sp.goal_post_radius)
+    behind = (prev_ball[:, 1].abs() > half) & (prev_ball[:, 0] > sp.goal_line_x)
+    goal = crossed & ~behind & (y_cross.abs() <= half)
 
-    # 2. out of bounds: wholly past a line of the half field
+    # 2. out of bounds: the previous ball position outside the half field (inHFOArea)
     out = (
-        (ball[:, 0] < -sp.ball_size)
-        | (ball[:, 0] > goal_x)
-        | (ball[:, 1].abs() > sp.pitch_width / 2 + sp.ball_size)
+        (prev_ball[:, 0] < 0.0)
+        | (prev_ball[:, 0] > sp.goal_line_x)
+        | (prev_ball[:, 1].abs() > sp.pitch_width / 2)
     )
 
-    # 3. captured
-    near = vec_norm2(state.player_pos - ball[:, None, :]) <= sp.kickable_area**2  # [B, P]
-    offense_near = (near & (state.side == Side.OFFENSE)).any(dim=1)
-    n_off = state.num_offense
-    if state.num_defense > 0:
-        goalie_near = near[:, n_off]
-        field_near = near[:, n_off + 1 :].any(dim=1)
-    else:
-        goalie_near = field_near = torch.zeros_like(offense_near)
-    # a ball both sides have in reach counts for the defense (HFO scans the offense first and
-    # stops at the first defender in reach)
-    defense_hold = torch.where(
-        field_near, state.defense_hold + 1, torch.where(offense_near, 0, state.defense_hold)
-    )
-    captured = goalie_near | (defense_hold >= config.defender_capture_cycles)
-
-    # 4. out of time
-    untouched = torch.where(near.any(dim=1), 0, state.untouched + 1)
+    # 3. / 4. captured and out of time, on the counts from before this cycle
+    captured = state.defense_hold >= config.defender_capture_cycles
     cycle = state.cycle + 1
-    timeout = (untouched >= config.untouched_time) | (cycle >= config.time_limit)
+    timeout = (state.untouched > config.untouched_time) | (cycle > config.time_limit)
 
-    status = torch.full_like(state.status, int(Status.IN_GAME))
+    # 5. the possession scan: offense first, then the defense from the goalie on
+    near = vec_norm2(state.player_pos - ball[:, None, :]) < sp.kickable_area**2  # [B, P]
+    n_off = state.num_offense
+    offense_near = near[:, :n_off]
+    defense_near = near[:, n_off:]
+    any_offense = offense_near.any(dim=1)
+    any_defense = defense_near.any(dim=1)
+    goalie_has = defense_near[:, 0] if state.num_defense > 0 else torch.zeros_like(any_offense)
+    defense_hold = torch.where(
+        any_offense, 0, state.defense_hold + any_defense.to(state.defense_hold.dtype)
+    )
+    untouched = torch.where(any_offense | any_defense, 0, state.untouched + 1)
+    first_defender = n_off + defense_near.to(torch.uint8).argmax(dim=1)  # goalie first
+    last_attacker = n_off - 1 - offense_near.flip(1).to(torch.uint8).argmax(dim=1)
+    holder = torch.where(
+        any_defense, first_defender, torch.where(any_offense, last_attacker, state.holder)
+    )
+
+    status = torch.where(goalie_has, int(Status.CAPTURED_BY_DEFENSE), int(Status.IN_GAME))
     status = torch.where(timeout, int(Status.OUT_OF_TIME), status)
     status = torch.where(captured, int(Status.CAPTURED_BY_DEFENSE), status)
     status = torch.where(out, int(Status.OUT_OF_BOUNDS), status)
     status = torch.where(goal, int(Status.GOAL), status)
     status = torch.where(state.status == Status.IN_GAME, status, state.status)
     return state.replace(
-        cycle=cycle.int(), untouched=untouched.int(), defense_hold=defense_hold.int(), status=status
+        cycle=cycle.int(),
+        untouched=untouched.int(),
+        defense_hold=defense_hold.int(),
+        holder=holder,
+        status=status,
+    )
+
+
+def _judge_paper_2015(state: WorldState, config: HFOConfig) -> WorldState:
+    """The early-2015 trainer's rules (see the module docstring), on the current ball."""
+    sp = config.server
+    ball = state.ball_pos  # [B, 2]
+    half = sp.goal_width if config.wide_goal else sp.goal_half_width
+    past_line = ball[:, 0] > sp.goal_line_x
+    wide = ball[:, 1].abs() < half if config.wide_goal else ball[:, 1].abs() <= half
+    goal = past_line & wide
+    out = past_line | (ball[:, 0] < PAPER_BACK_LINE) | (ball[:, 1].abs() > sp.pitch_width / 2)
+
+    # calcBallHolder: a player holds the ball after 2 consecutive cycles alone within reach
+    reach = PAPER_HOLD_FACTOR * sp.kickable_area
+    within = vec_norm2(state.player_pos - ball[:, None, :]) < reach**2  # [B, P]
+    lone = within.sum(dim=1) == 1
+    lone_player = within.to(torch.uint8).argmax(dim=1)
+    same = lone & (lone_player == state.holder)
+    hold_cycles = torch.where(same, state.hold_cycles + 1, lone.to(state.hold_cycles.dtype))
+    holder = torch.where(lone, lone_player, -1)
+    held = hold_cycles >= config.defender_capture_cycles  # NUM_FRAMES_TO_HOLD = 2
+    captured = held & (state.side[holder.clamp_min(0)] == Side.DEFENSE)
+    untouched = torch.where(held, 0, state.untouched + 1)
+    cycle = state.cycle + 1
+    timeout = (untouched > config.untouched_time) | (cycle > config.time_limit)
+
+    status = torch.where(timeout, int(Status.OUT_OF_TIME), int(Status.IN_GAME))
+    status = torch.where(captured, int(Status.CAPTURED_BY_DEFENSE), status)
+    status = torch.where(out, int(Status.OUT_OF_BOUNDS), status)
+    status = torch.where(goal, int(Status.GOAL), status)
+    status = torch.where(state.status == Status.IN_GAME, status, state.status)
+    return state.replace(
+        cycle=cycle.int(),
+        untouched=untouched.int(),
+        holder=holder,
+        hold_cycles=hold_cycles.int(),
+        status=status,
     )

@@ -106,8 +106,11 @@ class HFOSimulator:
 
     def advance(self, state: WorldState, commands: Commands) -> WorldState:
         """The pure cycle function behind :meth:`step`: ``state`` is not modified."""
-        generator = None if self.config.deterministic else self.generator
-        moved = step_physics(state, commands, self.config.server, self.table, generator)
+        # HFO's --deterministic zeroes the noise but not the tackle's success draws
+        noisy = not self.config.deterministic
+        moved = step_physics(
+            state, commands, self.config.server, self.table, self.generator, noisy=noisy
+        )
         judged = judge(state.ball_pos, moved, self.config)
         ended = state.done
         if bool(ended.any()):

@@ -43,6 +43,8 @@ class Command(IntEnum):
     DASH = 1  # power in [-100, 100], angle = dash direction relative to the body
     TURN = 2  # angle = moment in [-180, 180]
     KICK = 3  # power in [-100, 100], angle = kick direction relative to the body
+    TACKLE = 4  # angle = tackle direction relative to the body; power unused (rcssserver >= 12)
+    CATCH = 5  # angle = catch direction relative to the body (the goalie only)
 
 
 @dataclass(frozen=True)
@@ -63,10 +65,20 @@ class Commands:
 
     @classmethod
     def random(
-        cls, batch_size: int, num_players: int, generator: torch.Generator, device="cpu"
+        cls,
+        batch_size: int,
+        num_players: int,
+        generator: torch.Generator,
+        device="cpu",
+        num_kinds: int = 4,
     ) -> Commands:
-        """Uniformly random commands: a kind, a power in [-100, 100] and an angle in [-180, 180]."""
-        kind = torch.randint(0, 4, (batch_size, num_players), generator=generator, device=device)
+        """Uniformly random commands: a kind, a power in [-100, 100] and an angle in [-180, 180].
+
+        ``num_kinds``: draw the kinds ``0 .. num_kinds - 1`` (4: no tackles or catches; 6: all).
+        """
+        kind = torch.randint(
+            0, num_kinds, (batch_size, num_players), generator=generator, device=device
+        )
         u = torch.rand(2, batch_size, num_players, generator=generator, device=device)
         return cls(kind=kind, power=u[0] * 200 - 100, angle=u[1] * 360 - 180)
 
@@ -90,6 +102,14 @@ class WorldState:
     untouched: torch.Tensor  # [B] int32, cycles since a player last had the ball in reach
     defense_hold: torch.Tensor  # [B] int32, cycles a defender had the ball since offense last did
     status: torch.Tensor  # [B] int64, a Status
+    # [B, P] int32: cycles to come whose commands the player ignores after a tackle
+    # (rcssserver ``M_tackle_cycles``: a tackle freezes its player for tackle_cycles cycles)
+    tackle_freeze: torch.Tensor
+    catch_ban: torch.Tensor  # [B, P] int32, cycles to come in which a catch fails (catch_ban_cycle)
+    # [B] int64: the player last found with the ball in reach (HFORef's M_holder; the
+    # paper_2015 referee: the lone player within the hold distance), -1: none yet
+    holder: torch.Tensor
+    hold_cycles: torch.Tensor  # [B] int32, paper_2015: consecutive cycles the holder was alone
     side: torch.Tensor  # [P] int64, a Side, the same in every episode
     num_offense: int
 
@@ -171,6 +191,7 @@ class WorldState:
             vel[:, 1:] = player_vel
         ones = torch.ones(batch, players, device=dev, dtype=dtype)
         counters = torch.zeros(batch, dtype=torch.int32, device=dev)
+        per_player = torch.zeros(batch, players, dtype=torch.int32, device=dev)
         side = torch.full((players,), int(Side.DEFENSE), dtype=torch.long, device=dev)
         side[:num_offense] = int(Side.OFFENSE)
         return cls(
@@ -185,6 +206,10 @@ class WorldState:
             untouched=counters.clone(),
             defense_hold=counters.clone(),
             status=torch.zeros(batch, dtype=torch.long, device=dev),
+            tackle_freeze=per_player,
+            catch_ban=per_player.clone(),
+            holder=torch.full((batch,), -1, dtype=torch.long, device=dev),
+            hold_cycles=counters.clone(),
             side=side,
             num_offense=num_offense,
         )
@@ -237,6 +262,10 @@ class WorldState:
             "untouched": (batch,),
             "defense_hold": (batch,),
             "status": (batch,),
+            "tackle_freeze": (batch, players),
+            "catch_ban": (batch, players),
+            "holder": (batch,),
+            "hold_cycles": (batch,),
             "side": (players,),
         }
         for name, shape in expected.items():
@@ -266,4 +295,8 @@ BATCHED_FIELDS = (
     "untouched",
     "defense_hold",
     "status",
+    "tackle_freeze",
+    "catch_ban",
+    "holder",
+    "hold_cycles",
 )

@@ -280,11 +280,11 @@ def test_a_ball_rolling_into_a_player_bounces_and_never_ends_inside(world, serve
 
 @pytest.mark.parametrize("speed", [0.3, 1.0, 2.9])
 def test_ball_bounces_off_goal_post(world, server, speed):
-    post_y = server.goal_half_width
+    post_x, post_y = server.post_centres[0]
     w = world(ball=[49.0, post_y], players=FAR, ball_vel=[speed, 0.0])
     for _ in range(30):
         w.step()
-        d = (w.state.ball_pos[0] - torch.tensor([52.5, post_y])).norm().item()
+        d = (w.state.ball_pos[0] - torch.tensor([post_x, post_y])).norm().item()
         assert d >= server.goal_post_radius + server.ball_size - 1e-5
     assert w.state.ball_pos[0, 0].item() < 52.5  # it came back off the post
     assert w.state.ball_vel[0, 0].item() < 0

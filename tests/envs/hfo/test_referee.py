@@ -43,8 +43,11 @@ def test_goal_between_the_posts(limited):
 
 
 def test_ball_past_goal_line_outside_the_posts_is_out(limited):
-    s = run(limited, [51.5, 9.0], [OFFENSE_FAR, OFFENSE_FAR, [52.5, -20.0], FIELD_FAR], (2.0, 0.0))
-    assert status(s) == Status.OUT_OF_BOUNDS
+    # HFORef tests the previous cycle's ball position (inHFOArea(M_prev_ball_pos)): one cycle late
+    players = [OFFENSE_FAR, OFFENSE_FAR, [52.5, -20.0], FIELD_FAR]
+    assert status(run(limited, [51.5, 9.0], players, (2.0, 0.0), cycles=1)) == Status.IN_GAME
+    s = run(limited, [51.5, 9.0], players, (2.0, 0.0), cycles=2)
+    assert status(s) == Status.OUT_OF_BOUNDS and int(s.cycle[0]) == 2
 
 
 @pytest.mark.parametrize(
@@ -52,8 +55,10 @@ def test_ball_past_goal_line_outside_the_posts_is_out(limited):
     [([30.0, 33.5], (0.0, 1.0)), ([0.5, 0.0], (-1.0, 0.0)), ([20.0, -33.9], (0, -1))],
 )
 def test_ball_leaving_the_half_field_is_out(limited, ball, vel):
-    s = run(limited, ball, [OFFENSE_FAR, OFFENSE_FAR, GOALIE_HOME, FIELD_FAR], vel)
-    assert status(s) == Status.OUT_OF_BOUNDS
+    # the centre leaves in cycle 1; HFORef declares it on the next cycle
+    players = [OFFENSE_FAR, OFFENSE_FAR, GOALIE_HOME, FIELD_FAR]
+    assert status(run(limited, ball, players, vel, cycles=1)) == Status.IN_GAME
+    assert status(run(limited, ball, players, vel, cycles=2)) == Status.OUT_OF_BOUNDS
 
 
 def test_goalie_captures_at_once(limited):
@@ -62,19 +67,29 @@ def test_goalie_captures_at_once(limited):
     assert int(s.cycle[0]) == 1
 
 
-def test_field_defender_captures_after_two_cycles(limited):
+def test_field_defender_captures_a_cycle_after_its_second_hold(limited):
+    # HFORef: M_take_time reaches TURNOVER_TIME = 2 in the scan of cycle 2; the test that ends
+    # the episode comes first in analyse(), so cycle 3 declares it
     players = [OFFENSE_FAR, OFFENSE_FAR, GOALIE_HOME, [30.8, 0.0]]
-    assert status(run(limited, [30.0, 0.0], players, cycles=1)) == Status.IN_GAME
-    assert status(run(limited, [30.0, 0.0], players, cycles=2)) == Status.CAPTURED_BY_DEFENSE
+    s = run(limited, [30.0, 0.0], players, cycles=2)
+    assert status(s) == Status.IN_GAME and int(s.defense_hold[0]) == 2
+    s = run(limited, [30.0, 0.0], players, cycles=3)
+    assert status(s) == Status.CAPTURED_BY_DEFENSE and int(s.cycle[0]) == 3
 
 
-def test_contested_ball_counts_for_the_defense(limited):
-    # HFO scans the offense first and stops at the first defender in reach: with both sides in
-    # reach the defender's count goes on, and two such cycles capture the ball
+def test_contested_ball_counts_for_the_offense(limited):
+    # HFORef scans the offense (left team) first: an attacker in reach sets offense_poss, which
+    # resets M_take_time after the first defender in reach added one
     players = [[29.2, 0.0], OFFENSE_FAR, GOALIE_HOME, [30.8, 0.0]]
-    s = run(limited, [30.0, 0.0], players, cycles=1)
-    assert status(s) == Status.IN_GAME and int(s.defense_hold[0]) == 1
-    assert status(run(limited, [30.0, 0.0], players, cycles=2)) == Status.CAPTURED_BY_DEFENSE
+    s = run(limited, [30.0, 0.0], players, cycles=5)
+    assert status(s) == Status.IN_GAME and int(s.defense_hold[0]) == 0
+    assert int(s.holder[0]) == 3  # the last player the scan found: the defender
+
+
+def test_contested_ball_with_the_goalie_is_captured(limited):
+    players = [[51.2, 0.0], OFFENSE_FAR, [52.8, 0.0], FIELD_FAR]
+    s = run(limited, [52.0, 0.0], players, cycles=1)
+    assert status(s) == Status.CAPTURED_BY_DEFENSE and int(s.cycle[0]) == 1
 
 
 def test_the_offense_alone_in_reach_restarts_the_defenders_count(limited):
@@ -83,19 +98,22 @@ def test_the_offense_alone_in_reach_restarts_the_defenders_count(limited):
     assert status(s) == Status.IN_GAME and int(s.defense_hold[0]) == 0
 
 
-def test_untouched_ball_times_out_after_100_cycles(limited):
+def test_untouched_ball_times_out_on_the_102nd_untouched_cycle(limited):
+    # HFORef: "M_untouched_time > hfo_max_untouched_time" is tested before the cycle's count
     players = [OFFENSE_FAR, OFFENSE_FAR, GOALIE_HOME, FIELD_FAR]
-    assert status(run(limited, [20.0, 0.0], players, cycles=99)) == Status.IN_GAME
-    s = run(limited, [20.0, 0.0], players, cycles=100)
-    assert status(s) == Status.OUT_OF_TIME and int(s.untouched[0]) == 100
+    s = run(limited, [20.0, 0.0], players, cycles=101)
+    assert status(s) == Status.IN_GAME and int(s.untouched[0]) == 101
+    s = run(limited, [20.0, 0.0], players, cycles=102)
+    assert status(s) == Status.OUT_OF_TIME and int(s.cycle[0]) == 102
 
 
-def test_time_limit_ends_a_touched_episode(limited):
+def test_time_limit_ends_a_touched_episode_on_cycle_501(limited):
+    # HFORef: "time - M_time > hfo_max_trial_time"
     players = [[19.5, 0.0], OFFENSE_FAR, GOALIE_HOME, FIELD_FAR]  # ball in reach: never untouched
-    s = run(limited, [20.0, 0.0], players, cycles=1, cycle=498)
-    assert status(s) == Status.IN_GAME
     s = run(limited, [20.0, 0.0], players, cycles=2, cycle=498)
-    assert status(s) == Status.OUT_OF_TIME and int(s.cycle[0]) == 500
+    assert status(s) == Status.IN_GAME and int(s.cycle[0]) == 500
+    s = run(limited, [20.0, 0.0], players, cycles=3, cycle=498)
+    assert status(s) == Status.OUT_OF_TIME and int(s.cycle[0]) == 501
 
 
 def test_goal_wins_over_a_defender_touch_in_the_same_cycle(limited):
@@ -117,8 +135,9 @@ def test_out_wins_over_capture(limited):
         [OFFENSE_FAR, OFFENSE_FAR, GOALIE_HOME, [30.5, 34.5]],
         (0.0, 0.5),
         defense_hold=1,
+        cycles=2,
     )
-    assert status(s) == Status.OUT_OF_BOUNDS
+    assert status(s) == Status.OUT_OF_BOUNDS  # the defense's count reached 2 in cycle 1
 
 
 def test_ended_episode_keeps_its_status_and_state(limited):
