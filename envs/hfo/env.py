@@ -99,6 +99,17 @@ Version History:
       TO_BALL goes to where the agent first reaches the ball (its intercept point, within
       0.2 m as the dribbles' chase; it went to within 0.5 m of where the ball was), so the
       agent can meet a pass. Same observations, actions and rewards.
+    * v5: the real defense (issue 19). The physics has rcssserver 15.2.2's tackle (every player;
+      the tackler frozen for 10 cycles) and goalie catch (``Command.TACKLE`` / ``CATCH``,
+      :mod:`envs.hfo.tackle`); the posts sit at (52.44, +-7.07) and every object bounces off
+      them within its move. The referee follows HFORef to the cycle: out of bounds on the
+      previous ball position (a cycle later), a field defender's capture a cycle after its
+      second hold, OUT_OF_TIME on the 102nd untouched cycle and on cycle 501, a ball both an
+      attacker and a field defender reach counts for the offense (v2-v4: the defense). The
+      scripted defense tackles and the goalie catches as agent2d's; ``press`` dashes at 94,
+      ``zonal`` at 82. New presets ``paper_2015`` (the early-2015 trainer's rules) and
+      ``hfo_later`` with HFO's 10 shuffled offsets and 1,000 cycles. Same observations,
+      actions and rewards; data and libraries of v4 are refused.
 """
 
 from __future__ import annotations
@@ -130,7 +141,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v4"
+ENV_VERSION = "v5"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

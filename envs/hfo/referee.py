@@ -181,11 +181,11 @@ def judge(prev_ball: torch.Tensor, state: WorldState, config: HFOConfig) -> Worl
         any_offense, 0, state.defense_hold + any_defense.to(state.defense_hold.dtype)
     )
     untouched = torch.where(any_offense | any_defense, 0, state.untouched + 1)
-    first_defender = n_off + defense_near.to(torch.uint8).argmax(dim=1)  # goalie first
     last_attacker = n_off - 1 - offense_near.flip(1).to(torch.uint8).argmax(dim=1)
-    holder = torch.where(
-        any_defense, first_defender, torch.where(any_offense, last_attacker, state.holder)
-    )
+    holder = torch.where(any_offense, last_attacker, state.holder)
+    if state.num_defense > 0:
+        first_defender = n_off + defense_near.to(torch.uint8).argmax(dim=1)  # goalie first
+        holder = torch.where(any_defense, first_defender, holder)
 
     status = torch.where(goalie_has, int(Status.CAPTURED_BY_DEFENSE), int(Status.IN_GAME))
     status = torch.where(timeout, int(Status.OUT_OF_TIME), status)

@@ -88,7 +88,8 @@ class Action:
 @dataclass(frozen=True)
 class Plan:
     """What a group of players does this cycle: each goes to a point (:func:`go_to`), except the
-    entries ``kick_index`` of ``[B, P]``, which kick (``kick``). Plans of several groups are
+    entries ``kick_index`` of ``[B, P]``, which carry out ``kick`` instead (a kick, or a tackle
+    or catch for the defense). Plans of several groups are
     joined with :meth:`cat` and turned into actions with one :meth:`act` call."""
 
     target: torch.Tensor  # [B, P, 2] m
@@ -99,13 +100,27 @@ class Plan:
 
     @staticmethod
     def cat(first: Plan, second: Plan) -> Plan:
-        """``second``'s players after ``first``'s (kicks of ``first`` only)."""
+        """``second``'s players after ``first``'s; the overriding commands of both (``second``'s
+        players renumbered after ``first``'s)."""
+        kick_index, kick = first.kick_index, first.kick
+        if second.kick_index is not None:
+            b, p = second.kick_index
+            p = p + first.target.shape[1]
+            if kick_index is None:
+                kick_index, kick = (b, p), second.kick
+            else:
+                kick_index = (torch.cat((kick_index[0], b)), torch.cat((kick_index[1], p)))
+                kick = Action(
+                    torch.cat((kick.kind, second.kick.kind)),
+                    torch.cat((kick.power, second.kick.power)),
+                    torch.cat((kick.angle, second.kick.angle)),
+                )
         return Plan(
             torch.cat((first.target, second.target), dim=1),
             torch.cat((first.tolerance, second.tolerance), dim=1),
             torch.cat((first.power, second.power), dim=1),
-            first.kick_index,
-            first.kick,
+            kick_index,
+            kick,
         )
 
     def act(self, pos, vel, body, server: ServerParams) -> Action:

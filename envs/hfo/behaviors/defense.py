@@ -3,12 +3,21 @@
 * **Goalie** -- stands between the ball and the goal centre, ``goalie_depth`` x the ball's
   distance out from the goal (at least 1 m, at most ``goalie_max_out``); charges the ball when it
   can reach it no later than the quickest attacker (+ ``goalie_courage`` cycles) inside the
-  penalty area. It captures the ball as soon as it is within reach (the referee's rule).
+  penalty area. It captures the ball as soon as it is within reach (the referee's rule). It
+  catches a ball within ``catchable area - 0.05`` m inside its penalty area (less 1 m a side)
+  when no catch ban runs (agent2d ``RoleGoalie::execute``), and otherwise tackles as the field
+  defenders do with its own threshold (agent2d ``Bhv_GoalieBasicMove``: ``Bhv_BasicTackle(0.8,
+  90)``).
 * **Field defenders** -- the defender quickest to the ball chases it (two chase with
   ``double_press`` when an attacker holds the ball); the others mark the most dangerous attackers
   (nearest the goal first), ``mark_distance`` m goal-side of them; a defender left without an
   attacker to mark guards the space between the ball and the goal. Two cycles with the ball in
-  reach capture it.
+  reach capture it. A defender tackles as agent2d's ``Bhv_BasicTackle(0.8, 80)`` does
+  (LARG/HFO src/bhv_basic_tackle.cpp, ``execute``): when its tackle would succeed with
+  probability at least ``tackle_prob`` and the tackle is needed -- an attacker has the ball in
+  reach, or an attacker gets to it ``tackle_lead`` cycles before this defender and before every
+  other defender, or the ball is rolling into the goal past it. It tackles the ball away from the
+  goal (agent2d's ``TackleGenerator`` scores many directions; this one is the simple version).
 
 Presets: ``press`` (limited HFO; the paper's helios defense: tight marking, a courageous goalie)
 and ``zonal`` (full HFO; the paper's agent2d defense: looser marking, a second presser).
@@ -17,16 +26,19 @@ and ``zonal`` (full HFO; the paper's agent2d defense: looser marking, a second p
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import torch
 
+from envs.hfo.geometry import direction_deg, wrap_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
-from envs.hfo.skills import Intercept, Plan
-from envs.hfo.state import WorldState
+from envs.hfo.skills import Action, Intercept, Plan
+from envs.hfo.state import Command, WorldState
+from envs.hfo.tackle import tackle_fail_probability, to_frame
 
-__all__ = ["DEFENSES", "DefenseStyle", "scripted_defense"]
+__all__ = ["DEFENSES", "DefenseStyle", "challenges", "scripted_defense"]
 
 
 @dataclass(frozen=True)
@@ -39,15 +51,22 @@ class DefenseStyle:
     goalie_depth: float = 0.1  # fraction of the ball's distance the goalie comes out
     goalie_max_out: float = 4.0  # m, furthest the goalie stands off its line
     goalie_courage: float = 1.0  # cycles of head start it concedes and still charges
+    tackle_prob: float = 0.8  # least tackle success probability a field defender tackles at
+    goalie_tackle_prob: float = 0.8  # the same for the goalie (agent2d: 0.8 for both)
+    tackle_lead: float = 3.0  # cycles an attacker must be quicker to the ball to call a tackle
+    goalie_catches: bool = True  # the goalie catches catchable balls in its area (agent2d's)
 
 
 DEFENSES: dict[str, DefenseStyle] = {
-    # dash power 92: with v2's contested-ball rule (a ball both sides reach counts for the
-    # defense) an all-scripted 2v2 team scored 0.30 (0.19 at full power); after v3's shot fix
-    # it scores 0.36 (``plastic sanity``, 2,000 episodes)
-    "press": DefenseStyle(dash_power=92.0, mark_distance=1.5, goalie_courage=1.0),
+    # env v5 (tackles, the goalie's catch, HFORef's contested-ball rule and timing): calibrated
+    # by dash power alone against the paper's limited rates, all-scripted 2v2 in [0.30, 0.45]
+    # and Down One (1v2) in [0.12, 0.25]: at 94, 0.41 and 0.15 (300 episodes per type, 7
+    # types); 92 (v2-v4's value) gave 0.44 / 0.18, 100 gave 0.31 / 0.07
+    "press": DefenseStyle(dash_power=94.0, mark_distance=1.5, goalie_courage=1.0),
+    # env v5: the full preset's all-scripted 4v5 in [0.28, 0.42]: at 82, 0.32 (3v5 0.33); 80
+    # gave 0.36 (0.40), 85 gave 0.26 (0.29), 100 gave 0.08 (0.06); v2-v4 used 75
     "zonal": DefenseStyle(
-        dash_power=75.0, mark_distance=2.5, double_press=True, goalie_courage=0.0
+        dash_power=82.0, mark_distance=2.5, double_press=True, goalie_courage=0.0
     ),
 }
 
@@ -84,7 +103,85 @@ def scripted_defense(
         tolerance.append(torch.where(field_chase, 0.2, 0.7))
     target = torch.cat([targets[0][:, None], *targets[1:]], dim=1)  # [B, n_def, 2]
     tol = torch.cat([tolerance[0][:, None], *tolerance[1:]], dim=1)
-    return Plan(target, tol, torch.full_like(tol, style.dash_power))
+    index, action = challenges(state, style, icpt, server)
+    return Plan(target, tol, torch.full_like(tol, style.dash_power), index, action)
+
+
+#: agent2d's goalie catches a ball in its penalty area shrunk by 1 m on each side (RoleGoalie's
+#: ``our_penalty``: length - 1, width - 2), closer than the catchable reach less this margin, m.
+CATCH_MARGIN = 0.05
+
+
+def challenges(
+    state: WorldState, style: DefenseStyle, icpt: Intercept, server: ServerParams
+) -> tuple[tuple[torch.Tensor, torch.Tensor] | None, Action | None]:
+    """The defenders' tackles and the goalie's catches this cycle: ``((episode [H], defender
+    [H]), Action [H])`` with defender columns counted from the goalie (0), or ``(None, None)``."""
+    n_off = state.num_offense
+    ball, ball_vel = state.ball_pos, state.ball_vel  # [B, 2]
+    pos = state.player_pos[:, n_off:]  # [B, D, 2]
+    body = state.body[:, n_off:]  # [B, D]
+    free = state.tackle_freeze[:, n_off:] == 0  # [B, D] not frozen by its own tackle
+    rel = ball[:, None] - pos  # [B, D, 2]
+    success = (1.0 - tackle_fail_probability(to_frame(rel, body), server)).clamp_min(0.0)
+    threshold = torch.full_like(success, style.tackle_prob)
+    threshold[:, 0] = style.goalie_tackle_prob
+
+    # is a tackle needed (Bhv_BasicTackle::execute)?
+    attackers = state.player_pos[:, :n_off]
+    kickable = (vec_norm(attackers - ball[:, None]) <= server.kickable_area).any(dim=1)  # [B]
+    own = icpt.cycles[:, n_off:]  # [B, D]
+    opp_min = icpt.cycles[:, :n_off].amin(dim=1, keepdim=True)  # [B, 1]
+    if own.shape[1] > 1:
+        two = own.topk(2, dim=1, largest=False).values  # [B, 2]
+        mate_min = torch.where(own <= two[:, :1], two[:, 1:], two[:, :1])  # best other defender
+    else:
+        mate_min = torch.full_like(own, float("inf"))
+    lead = style.tackle_lead
+    beaten = (opp_min < own - lead) & (opp_min < mate_min - lead)
+    # the ball rolls into the goal before this defender can reach it
+    goal_x = server.goal_line_x
+    rest = ball + ball_vel / (1.0 - server.ball_decay)  # [B, 2]
+    vx = ball_vel[:, 0]
+    y_at_line = ball[:, 1] + ball_vel[:, 1] * (goal_x - ball[:, 0]) / vx.clamp_min(1e-6)
+    into_goal = (vx > 0) & (rest[:, 0] > goal_x) & (y_at_line.abs() < server.goal_half_width + 1)
+    late = icpt.point[:, n_off:, 0] >= goal_x  # [B, D]
+    needed = kickable[:, None] | beaten | (into_goal[:, None] & late)
+    tackle = free & (success >= threshold) & needed  # [B, D]
+
+    # the goalie's catch (RoleGoalie::execute): before any tackle
+    dist = vec_norm(rel)  # [B, D]
+    area_x = goal_x - (server.penalty_area_length - 1.0)
+    area_y = server.penalty_area_width / 2 - 1.0
+    reach = math.hypot(server.catchable_area_l, server.catchable_area_w / 2) - CATCH_MARGIN
+    catch = (
+        free[:, 0]
+        & (state.catch_ban[:, n_off] == 0)
+        & (dist[:, 0] < reach)
+        & (ball[:, 0] >= area_x)
+        & (ball[:, 1].abs() <= area_y)
+    )
+    if not style.goalie_catches:
+        catch = torch.zeros_like(catch)
+    tackle[:, 0] &= ~catch
+    acting = tackle.clone()
+    acting[:, 0] |= catch
+    idx = acting.nonzero()  # [H, 2]
+    if idx.shape[0] == 0:
+        return None, None
+    b, d = idx[:, 0], idx[:, 1]
+    is_catch = catch[b] & (d == 0)
+    ball_dir = direction_deg(rel[b, d])  # [H]
+    # tackle the ball away from the goal; catch towards the ball, along the rectangle's
+    # diagonal when it lies beyond the rectangle's length (librcsc doCatch's reach)
+    away = direction_deg(ball[b] - torch.tensor([goal_x, 0.0], device=ball.device))
+    diagonal = math.degrees(math.atan2(server.catchable_area_w / 2, server.catchable_area_l))
+    beyond = dist[b, d] > server.catchable_area_l - 0.01
+    catch_dir = ball_dir - torch.where(beyond, diagonal, 0.0)
+    absolute = torch.where(is_catch, catch_dir, away)
+    angle = wrap_deg(absolute - body[b, d])
+    kind = torch.where(is_catch, int(Command.CATCH), int(Command.TACKLE))
+    return (b, d), Action(kind, torch.zeros_like(angle), angle)
 
 
 def _field_defenders(

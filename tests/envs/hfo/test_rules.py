@@ -237,3 +237,25 @@ def test_bad_referee_names_the_key():
         HFOConfig(referee="fifa")
     with pytest.raises(ConfigError, match="catch_probability"):
         HFOConfig.from_dict({"server": {"catch_probability": 1.5}})
+
+
+def test_env_v5_refuses_v4_libraries_naming_both_versions():
+    from envs.hfo.env import ENV_VERSION
+    from plastic_torch.library import LibraryError, LibraryMeta, PolicyLibrary
+
+    assert ENV_VERSION == "v5"
+    lib = PolicyLibrary(LibraryMeta("paper", 8, 11, 1, "limited", {"env_version": "v4"}))
+    with pytest.raises(LibraryError, match=r"env v4; this code is env v5"):
+        lib.check_env_version(ENV_VERSION)
+
+
+def test_env_v5_refuses_v4_data_naming_both_versions(tmp_path):
+    from tensordict import TensorDict
+
+    from envs.hfo.env import ENV_VERSION
+    from plastic_torch.collect import CollectConfig, load_transitions, write_shard
+
+    config = CollectConfig(episodes=10, num_envs=4, shard_episodes=10, frames_per_batch=4)
+    write_shard(tmp_path, config, 0, TensorDict({"x": torch.arange(3.0)}, [3]), env_version="v4")
+    with pytest.raises(ValueError, match=r"collected by env v4; this code is env v5"):
+        load_transitions(tmp_path, ENV_VERSION)
