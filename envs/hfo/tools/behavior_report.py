@@ -71,6 +71,14 @@ class BehaviorReport:
         for t in self.types:
             cells = [f"{t.mean[s]:.3f} ± {t.half_width[s]:.3f}" for s in STATS]
             rows.append(f"| {t.name} | " + " | ".join(cells) + " |")
+        if len(self.types) > 1:  # the calibration row: the mean over the types, by end status
+            k = len(self.types)
+            cells = [
+                f"{sum(t.mean[s] for t in self.types) / k:.3f} ± "
+                f"{math.sqrt(sum(t.half_width[s] ** 2 for t in self.types)) / k:.3f}"
+                for s in STATS
+            ]
+            rows.append(f"| mean of {k} types | " + " | ".join(cells) + " |")
         pairs = distinct_pairs(self)
         lines = [
             f"Behaviour report: preset `{self.preset}`, {self.episodes} episodes per type, "

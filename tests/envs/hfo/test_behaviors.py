@@ -218,6 +218,7 @@ def test_behavior_report_types_differ_pairwise(limited_report):
         assert ratio > 1.0, f"{a} and {b} are indistinguishable (best: {stat})"
     text = limited_report.to_markdown()
     assert all(name in text for name in STYLES) and all(stat in text for stat in STATS)
+    assert f"| mean of {len(STYLES)} types |" in text  # the by-end-status calibration row
 
 
 def test_behavior_report_scoring_is_plausible(limited_report):

@@ -192,3 +192,24 @@ def test_hfo_mode_does_not_hold_a_caught_ball():
     after = sim.step(command(sim.state, 1, Command.CATCH))
     assert after.ball_vel[0, 0].item() == pytest.approx(-2.5 * 0.94)
     assert Status(int(after.status[0])) == Status.IN_GAME
+
+
+def _random_rollout(seed: int, cycles: int = 200, batch: int = 128) -> WorldState:
+    config = HFOConfig.preset("full")
+    sim = HFOSimulator(config, batch, seed=seed, autoreset=True)
+    gen = torch.Generator().manual_seed(seed + 1)
+    sp = config.server
+    for _ in range(cycles):
+        cmds = Commands.random(batch, config.num_players, gen, num_kinds=6)  # tackles, catches
+        state = sim.step(cmds)
+        assert state.isfinite().all()
+        assert (state.pos[:, 1:, 0].abs() <= sp.pitch_length / 2 + sp.pitch_margin).all()
+        assert (state.tackle_freeze >= 0).all() and (state.tackle_freeze < sp.tackle_cycles).all()
+        assert (state.catch_ban >= 0).all() and (state.catch_ban < sp.catch_ban_cycle).all()
+    return sim.state
+
+
+def test_random_tackles_and_catches_stay_finite_and_repeat_bit_for_bit():
+    a, b = _random_rollout(3), _random_rollout(3)
+    assert torch.equal(a.pos, b.pos) and torch.equal(a.tackle_freeze, b.tackle_freeze)
+    assert not torch.equal(a.pos, _random_rollout(4).pos)
