@@ -30,8 +30,11 @@ is not special); ``OUT_OF_TIME`` when nobody has held the ball so (any side) for
 trainer's 5 set-up frames in which no trial ends, and its untouched clock that carried over from
 the previous trial.
 
-Where the two differ from rcssserver's physics: nothing else here; the catch (a caught ball is
-not held in HFO mode) is described in :mod:`envs.hfo.tackle`.
+Where rcssserver's own referees and HFO's differ, this follows HFO mode (``server::hfo=1``, as
+LARG/HFO runs it): no fouls are called (``FoulRef`` is off in HFO mode, and agent2d's defenders
+never ask for a foul tackle); a caught ball is not held and a catch outside the penalty area is
+no fault (``CatchRef::ballCaught`` returns at once in HFO mode; see :mod:`envs.hfo.tackle`); the
+episode's end is HFORef's alone (no kick-ins, goal kicks or offside).
 """
 
 from __future__ import annotations

@@ -74,8 +74,12 @@ def tackle_fail_probability(ball_body: torch.Tensor, server: ServerParams) -> to
     x, y = ball_body[..., 0], ball_body[..., 1]
     ahead = x > 0.0
     reach = torch.where(ahead, server.tackle_dist, server.tackle_back_dist)
-    e = server.tackle_exponent
-    prob = (x.abs() / reach.clamp_min(1e-5)) ** e + (y.abs() / server.tackle_width) ** e
+    u, v = x.abs() / reach.clamp_min(1e-5), y.abs() / server.tackle_width
+    if server.tackle_exponent == 6.0:  # the default: products are much faster than pow
+        u, v = u * u, v * v
+        prob = u * u * u + v * v * v
+    else:
+        prob = u**server.tackle_exponent + v**server.tackle_exponent
     return torch.where(reach.abs() <= 1e-5, math.inf, prob)
 
 
@@ -235,17 +239,19 @@ def goalie_catch(
     g = state.num_offense
     if state.num_defense > 0:
         attempt = (kind[:, g] == Command.CATCH) & (catch_ban[:, g] == 0)  # [B]
-        catches = apply_catches(
-            pos[:, (0, 1 + g)],
-            vel[:, (0, 1 + g)],
-            state.body[:, g],
-            attempt,
-            angle[:, g],
-            server,
-            generator,
-        )
-        if catches is not None:
-            idx, caught, goalie_pos, goalie_body, punch = catches
+        rows = attempt.nonzero().squeeze(1)  # [H]: few goalies try a catch in a cycle
+        if rows.shape[0] > 0:
+            cols = torch.tensor([0, 1 + g], device=pos.device)
+            idx, caught, goalie_pos, goalie_body, punch = apply_catches(
+                pos[rows][:, cols],
+                vel[rows][:, cols],
+                state.body[rows, g],
+                torch.ones_like(rows, dtype=torch.bool),
+                angle[rows, g],
+                server,
+                generator,
+            )
+            idx = rows[idx]
             pos, vel, body, catch_ban = pos.clone(), vel.clone(), body.clone(), catch_ban.clone()
             player_accel = player_accel.clone()
             ok = caught.unsqueeze(-1)

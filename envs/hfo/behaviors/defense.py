@@ -116,72 +116,69 @@ def challenges(
     state: WorldState, style: DefenseStyle, icpt: Intercept, server: ServerParams
 ) -> tuple[tuple[torch.Tensor, torch.Tensor] | None, Action | None]:
     """The defenders' tackles and the goalie's catches this cycle: ``((episode [H], defender
-    [H]), Action [H])`` with defender columns counted from the goalie (0), or ``(None, None)``."""
+    [H]), Action [H])`` with defender columns counted from the goalie (0), or ``(None, None)``.
+
+    Only defenders within tackle or catch reach of the ball are looked at (few are)."""
     n_off = state.num_offense
     ball, ball_vel = state.ball_pos, state.ball_vel  # [B, 2]
-    pos = state.player_pos[:, n_off:]  # [B, D, 2]
-    body = state.body[:, n_off:]  # [B, D]
-    free = state.tackle_freeze[:, n_off:] == 0  # [B, D] not frozen by its own tackle
-    rel = ball[:, None] - pos  # [B, D, 2]
+    rel_all = ball[:, None] - state.player_pos[:, n_off:]  # [B, D, 2]
+    catch_reach = math.hypot(server.catchable_area_l, server.catchable_area_w / 2) - CATCH_MARGIN
+    reach = max(server.tackle_dist, server.tackle_back_dist, catch_reach)
+    near = (rel_all.square().sum(-1) < reach * reach) & (state.tackle_freeze[:, n_off:] == 0)
+    idx = near.nonzero()  # [H, 2] (episode, defender)
+    if idx.shape[0] == 0:
+        return None, None
+    b, d = idx[:, 0], idx[:, 1]
+    rel, body, ball, ball_vel = rel_all[b, d], state.body[b, n_off + d], ball[b], ball_vel[b]
     success = (1.0 - tackle_fail_probability(to_frame(rel, body), server)).clamp_min(0.0)
-    threshold = torch.full_like(success, style.tackle_prob)
-    threshold[:, 0] = style.goalie_tackle_prob
+    threshold = torch.where(d == 0, style.goalie_tackle_prob, style.tackle_prob)
 
     # is a tackle needed (Bhv_BasicTackle::execute)?
-    attackers = state.player_pos[:, :n_off]
-    kickable = (vec_norm(attackers - ball[:, None]) <= server.kickable_area).any(dim=1)  # [B]
-    own = icpt.cycles[:, n_off:]  # [B, D]
-    opp_min = icpt.cycles[:, :n_off].amin(dim=1, keepdim=True)  # [B, 1]
-    if own.shape[1] > 1:
-        two = own.topk(2, dim=1, largest=False).values  # [B, 2]
-        mate_min = torch.where(own <= two[:, :1], two[:, 1:], two[:, :1])  # best other defender
-    else:
-        mate_min = torch.full_like(own, float("inf"))
+    attackers = state.player_pos[b, :n_off]  # [H, n_off, 2]
+    kickable = (vec_norm(attackers - ball[:, None]) <= server.kickable_area).any(dim=1)  # [H]
+    own_all = icpt.cycles[b, n_off:]  # [H, D]
+    own = own_all.gather(1, d[:, None]).squeeze(1)  # [H]
+    others = own_all.scatter(1, d[:, None], math.inf)  # every other defender
+    mate_min = others.amin(dim=1)
+    opp_min = icpt.cycles[b, :n_off].amin(dim=1)
     lead = style.tackle_lead
     beaten = (opp_min < own - lead) & (opp_min < mate_min - lead)
     # the ball rolls into the goal before this defender can reach it
     goal_x = server.goal_line_x
-    rest = ball + ball_vel / (1.0 - server.ball_decay)  # [B, 2]
     vx = ball_vel[:, 0]
+    rest_x = ball[:, 0] + vx / (1.0 - server.ball_decay)
     y_at_line = ball[:, 1] + ball_vel[:, 1] * (goal_x - ball[:, 0]) / vx.clamp_min(1e-6)
-    into_goal = (vx > 0) & (rest[:, 0] > goal_x) & (y_at_line.abs() < server.goal_half_width + 1)
-    late = icpt.point[:, n_off:, 0] >= goal_x  # [B, D]
-    needed = kickable[:, None] | beaten | (into_goal[:, None] & late)
-    tackle = free & (success >= threshold) & needed  # [B, D]
+    into_goal = (vx > 0) & (rest_x > goal_x) & (y_at_line.abs() < server.goal_half_width + 1)
+    late = icpt.point[b, n_off + d, 0] >= goal_x
+    needed = kickable | beaten | (into_goal & late)
+    tackle = (success >= threshold) & needed  # [H]
 
     # the goalie's catch (RoleGoalie::execute): before any tackle
-    dist = vec_norm(rel)  # [B, D]
+    dist = vec_norm(rel)  # [H]
     area_x = goal_x - (server.penalty_area_length - 1.0)
     area_y = server.penalty_area_width / 2 - 1.0
-    reach = math.hypot(server.catchable_area_l, server.catchable_area_w / 2) - CATCH_MARGIN
     catch = (
-        free[:, 0]
-        & (state.catch_ban[:, n_off] == 0)
-        & (dist[:, 0] < reach)
+        (d == 0)
+        & (state.catch_ban[b, n_off] == 0)
+        & (dist < catch_reach)
         & (ball[:, 0] >= area_x)
         & (ball[:, 1].abs() <= area_y)
     )
     if not style.goalie_catches:
         catch = torch.zeros_like(catch)
-    tackle[:, 0] &= ~catch
-    acting = tackle.clone()
-    acting[:, 0] |= catch
-    idx = acting.nonzero()  # [H, 2]
-    if idx.shape[0] == 0:
+    acting = (tackle | catch).nonzero().squeeze(1)  # [H']
+    if acting.shape[0] == 0:
         return None, None
-    b, d = idx[:, 0], idx[:, 1]
-    is_catch = catch[b] & (d == 0)
-    ball_dir = direction_deg(rel[b, d])  # [H]
+    is_catch, rel, dist, body = catch[acting], rel[acting], dist[acting], body[acting]
     # tackle the ball away from the goal; catch towards the ball, along the rectangle's
     # diagonal when it lies beyond the rectangle's length (librcsc doCatch's reach)
-    away = direction_deg(ball[b] - torch.tensor([goal_x, 0.0], device=ball.device))
+    away = direction_deg(ball[acting] - torch.tensor([goal_x, 0.0], device=ball.device))
     diagonal = math.degrees(math.atan2(server.catchable_area_w / 2, server.catchable_area_l))
-    beyond = dist[b, d] > server.catchable_area_l - 0.01
-    catch_dir = ball_dir - torch.where(beyond, diagonal, 0.0)
-    absolute = torch.where(is_catch, catch_dir, away)
-    angle = wrap_deg(absolute - body[b, d])
+    beyond = dist > server.catchable_area_l - 0.01
+    catch_dir = direction_deg(rel) - torch.where(beyond, diagonal, 0.0)
+    angle = wrap_deg(torch.where(is_catch, catch_dir, away) - body)
     kind = torch.where(is_catch, int(Command.CATCH), int(Command.TACKLE))
-    return (b, d), Action(kind, torch.zeros_like(angle), angle)
+    return (b[acting], d[acting]), Action(kind, torch.zeros_like(angle), angle)
 
 
 def _field_defenders(
