@@ -109,6 +109,8 @@ PRESET_FEATURE_SETS: dict[str, str] = {
     "full": "hfo",
     "hfo_later": "paper",
     "full_hfo_later": "hfo",
+    "paper_2015": "paper",
+    "full_paper_2015": "hfo",
 }
 """The feature set each HFO preset (:data:`envs.hfo.params.PRESETS`) uses by default."""
 

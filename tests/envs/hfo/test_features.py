@@ -218,3 +218,13 @@ def test_custom_feature_set():
     assert compute_features(state, spec).raw[0].tolist() == pytest.approx([10.0, 0.0, 90.0])
     with pytest.raises(ValueError, match="speed"):
         FeatureSet("bad", ("x", "speed"), ())
+
+
+def test_every_preset_has_its_feature_set():
+    from envs.hfo.features import PRESET_FEATURE_SETS
+    from envs.hfo.params import PRESETS, HFOConfig
+
+    assert set(PRESET_FEATURE_SETS) == set(PRESETS)
+    for name, feature_set in PRESET_FEATURE_SETS.items():
+        limited = HFOConfig.preset(name).num_offense == 2
+        assert feature_set == ("paper" if limited else "hfo"), name
