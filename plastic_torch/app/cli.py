@@ -169,6 +169,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Commands whose work is the simulator's many small tensor ops: one intra-op thread does nearly
+#: what two do on a quiet machine and keeps its speed when another program competes for the
+#: cores, where torch's threads spin against it (docs/performance.md). The others fit Q
+#: functions or query models with larger ops (train, capacity, and reproduce and demo, which
+#: train) and keep torch's default, a thread per core.
+SIMULATION = {"collect", "evaluate", "crossplay", "heldout", "bench", "render"} | {
+    "behaviors",
+    "sanity",
+    "soak",
+}
+
+
+def set_threads(command: str, configured: int | None) -> int:
+    """This process's torch intra-op threads for ``command``: ``[workers] torch_threads`` when
+    set, else ``OMP_NUM_THREADS`` when the environment sets it, else 1 for a simulation command
+    and torch's default (the cores) for the others. Returns the count set."""
+    import os
+
+    import torch
+
+    if configured is not None:
+        threads = configured
+    elif os.environ.get("OMP_NUM_THREADS", "").isdigit():
+        threads = int(os.environ["OMP_NUM_THREADS"])
+    elif command in SIMULATION:
+        threads = 1
+    else:
+        return torch.get_num_threads()
+    torch.set_num_threads(max(1, threads))
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))  # for the processes it starts
+    return threads
+
+
 def _experiment(args: argparse.Namespace):
     from envs.hfo.allocator import tune_allocator
     from plastic_torch.app.config import load_experiment
@@ -194,6 +227,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         exp = _experiment(args)
+        set_threads(args.command, exp.workers.torch_threads)
         if args.command in STAGES:
             STAGES[args.command](exp, RunDir.for_experiment(exp))
         else:

@@ -126,3 +126,20 @@ def test_a_stage_records_its_config_and_provenance(tmp_path):
         raise RuntimeError("boom")
     stages = json.loads((run.root / "provenance.json").read_text())["stages"]
     assert stages["evaluate"]["finished"] is False and stages["train"]["finished"] is True
+
+
+def test_simulation_commands_take_one_thread_unless_told(monkeypatch):
+    import torch
+
+    from plastic_torch.app.cli import set_threads
+
+    before = torch.get_num_threads()
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    try:
+        assert set_threads("collect", None) == 1 and torch.get_num_threads() == 1
+        assert set_threads("evaluate", 2) == 2 and torch.get_num_threads() == 2  # the config
+        monkeypatch.setenv("OMP_NUM_THREADS", "2")
+        assert set_threads("bench", None) == 2  # the user's environment
+        assert set_threads("train", None) == torch.get_num_threads()  # left as it is
+    finally:
+        torch.set_num_threads(before)
