@@ -207,3 +207,50 @@ def test_collect_train_and_load_the_library(tmp_path):
         library["soloist"].info["transitions"],
         library["formation"].info["transitions"],
     ]
+
+
+def _kill_when(proc, folder: Path, pattern: str, timeout: float = 300) -> int:
+    """SIGKILL ``proc`` once a file matching ``pattern`` lands in ``folder``; how many had."""
+    deadline = time.time() + timeout
+    while time.time() < deadline and proc.poll() is None:
+        if list(folder.glob(pattern)):
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    return len(list(folder.glob(pattern)))
+
+
+@pytest.mark.slow
+def test_evaluate_and_crossplay_killed_and_resumed_give_the_uninterrupted_results(tmp_path):
+    """3 chunks per method (num_workers = 3, played here one after another): a run killed after
+    its first chunk, started again, ends with the results of a run never interrupted."""
+    (tmp_path / "exp.toml").write_text(SMOKE + "[workers]\nnum_workers = 3\n")
+    for stage in ("collect", "train"):
+        proc = _plastic([stage, "--config", "exp.toml"], tmp_path)
+        assert proc.wait(timeout=900) == 0, proc.stderr.read()
+    pieces = tmp_path / "runs" / "t__0" / "results" / ".pieces"
+    for command, extra, kind in (
+        (
+            "evaluate",
+            ["--trials", "30", "--episodes", "2", "--methods", "random,correct"],
+            "evaluate",
+        ),
+        ("crossplay", ["--cross-play-episodes", "6"], "crossplay"),
+    ):
+        argv = [command, "--config", "exp.toml", *extra]
+        done = _kill_when(_plastic(argv, tmp_path), pieces / kind, "*.pt")
+        assert 1 <= done < (6 if kind == "evaluate" else 3), "killed mid-way"
+        resumed = _plastic(argv, tmp_path)
+        assert resumed.wait(timeout=900) == 0, resumed.stderr.read()
+        whole = _plastic([*argv, "--results", "whole"], tmp_path)
+        assert whole.wait(timeout=900) == 0, whole.stderr.read()
+        name = "results.json" if kind == "evaluate" else "crossplay.json"
+        a, b = (
+            json.loads((tmp_path / "runs" / "t__0" / folder / name).read_text())
+            for folder in ("results", "whole")
+        )
+        if kind == "evaluate":
+            assert a["fraction"] == b["fraction"]
+        else:
+            assert a["goals"] == b["goals"] and a["episodes"] == b["episodes"]
