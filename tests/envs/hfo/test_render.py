@@ -178,6 +178,7 @@ def test_html_player_draws_every_frame(tmp_path: Path) -> None:
     out = json.loads(run.stdout)
     t = len(replay)
     assert out["first"].startswith(f"frame 1/{t}") and "IN_GAME" in out["first"]
+    assert "\u00b7" in out["first"] and "\\u00b7" not in out["first"]  # a dot, not its escape
     assert out["last"].startswith(f"frame {t}/{t}") and replay.final_status.name in out["last"]
     assert out["slider"] == str(t - 1)
     assert out["calls"] > 0 and out["width"] > 0 and out["height"] > 0
