@@ -45,7 +45,6 @@ __all__ = [
     "play_shard",
     "shard_damage",
     "transitions_from_frames",
-    "unfinished_shards",
     "write_shard",
 ]
 
@@ -229,18 +228,6 @@ def shard_damage(folder: Path, name: str, record: dict) -> str | None:
         if info["shape"] and info["shape"][0] != record.get("transitions", info["shape"][0]):
             return f"{key} has {info['shape'][0]} rows, {record['transitions']} were written"
     return None
-
-
-def unfinished_shards(folder: str | Path, config: CollectConfig) -> list[int]:
-    """Shards of a full collection not (or not intactly) in ``folder``."""
-    folder = Path(folder)
-    path = folder / "progress.json"
-    done = json.loads(path.read_text())["shards"] if path.exists() else {}
-    return [
-        k
-        for k in range(num_shards(config))
-        if _name(k) not in done or shard_damage(folder, _name(k), done[_name(k)])
-    ]
 
 
 def play_shard(

@@ -29,7 +29,6 @@ flags' values (:data:`plastic_torch.app.cli.FLAGS` maps each flag to its field).
 from __future__ import annotations
 
 import dataclasses
-import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -467,8 +466,3 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value if v is not None) + "]"
     raise TypeError(f"cannot write {value!r} as TOML")
-
-
-def is_optional(hint: Any) -> bool:
-    """Whether a type hint admits None (``int | None``)."""
-    return isinstance(hint, types.UnionType) and type(None) in typing.get_args(hint)
