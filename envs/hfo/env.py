@@ -110,6 +110,14 @@ Version History:
       ``zonal`` at 82. New presets ``paper_2015`` (the early-2015 trainer's rules) and
       ``hfo_later`` with HFO's 10 shuffled offsets and 1,000 cycles. Same observations,
       actions and rewards; data and libraries of v4 are refused.
+    * v6: the teammate zoo as team conventions (issue 20). The seven built-in types are
+      :class:`~envs.hfo.behaviors.TeamStyle` objects -- a style for role 0 (the agent's place)
+      and one for its teammates -- built on new conventions: who goes for a loose ball (``chase``:
+      quickest, never, always, ball side), formation tables (ball position -> each role's home,
+      interpolated), the wall pass (``return_pass``; the team remembers who passed),
+      ``pass_reach`` and ``pass_min_dist``; the v5 zoo stays as ``STYLES_V5``, and with it
+      seeded rollouts are those of v5 bit for bit. Same observations, actions and rewards; data
+      and libraries of v5 are refused.
 """
 
 from __future__ import annotations
@@ -133,7 +141,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v5"
+ENV_VERSION = "v6"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

@@ -101,11 +101,13 @@ def play_options(
 
 def tell_receiver(memory: TeamMemory, opt: OptionState, released: torch.Tensor) -> TeamMemory:
     """A pass the agent has just made (``released`` ``[B]`` bool) is for ``opt.receiver``: the
-    team goes by it."""
-    passed = released & (opt.receiver >= 0)
-    if not bool(passed.any()):
+    team goes by it, and remembers the agent (player 0) as its passer; any other kick of the
+    agent's ends the passing move."""
+    if not bool(released.any()):
         return memory
+    passed = released & (opt.receiver >= 0)
     return memory.replace(
         receiver=torch.where(passed, opt.receiver, memory.receiver),
         receive_at=torch.where(passed[:, None], opt.target, memory.receive_at),
+        passer=torch.where(released, torch.where(passed, 0, -1), memory.passer),
     )

@@ -164,7 +164,7 @@ class HeldoutSettings:
     """Evaluations with types the library was not trained with."""
 
     types: int = 7
-    """Styles drawn by ``sample_styles`` for the sampled held-out evaluation."""
+    """Teams drawn by ``sample_teams`` for the sampled held-out evaluation."""
 
     def __post_init__(self) -> None:
         _positive(self, "types")

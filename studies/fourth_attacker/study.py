@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from envs.hfo.behaviors import DEFENSES, STYLES, DefenseStyle, OffenseStyle, play_scripted
+from envs.hfo.behaviors import DEFENSES, STYLES_V5, DefenseStyle, OffenseStyle, play_scripted
 from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
@@ -70,7 +70,7 @@ class Variant:
         """The seven types with this variant's style fields."""
         return [
             strict_from_dict(OffenseStyle, {**dataclasses.asdict(s), **self.style}, "style")
-            for s in STYLES.values()
+            for s in STYLES_V5.values()
         ]
 
     def defense_for(self, config: HFOConfig) -> DefenseStyle:
@@ -84,7 +84,7 @@ def play(variant: Variant, size: str, episodes_per_type: int, seed: int) -> dict
     """Goal rate (overall and per type) and end statuses of all-scripted teams of ``size``."""
     preset, num_offense = SIZES[size]
     config = HFOConfig.preset(preset, num_offense=num_offense)
-    names = list(STYLES)
+    names = list(STYLES_V5)
     played = play_scripted(
         config,
         variant.styles(),

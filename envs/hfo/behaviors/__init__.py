@@ -1,4 +1,4 @@
-"""Scripted players: the teammate zoo (offense styles) and the defense.
+"""Scripted players: the teammate zoo (team conventions) and the defense.
 
 * :mod:`~envs.hfo.behaviors.offense` -- the parameterised offense and its seven named styles;
 * :mod:`~envs.hfo.behaviors.defense` -- goalie and field defenders, presets ``press`` / ``zonal``;
@@ -10,7 +10,15 @@
 from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle
 from envs.hfo.behaviors.match import PlayedEpisodes, ScriptedMatch, play_scripted
 from envs.hfo.behaviors.memory import Intent, TeamMemory
-from envs.hfo.behaviors.offense import BOUNDS, STYLES, OffenseStyle, sample_styles
+from envs.hfo.behaviors.offense import (
+    BOUNDS,
+    STYLES,
+    STYLES_V5,
+    OffenseStyle,
+    TeamStyle,
+    sample_styles,
+    sample_teams,
+)
 from envs.hfo.behaviors.team import (
     TEAMMATES,
     OffenseBehavior,
@@ -23,6 +31,7 @@ __all__ = [
     "BOUNDS",
     "DEFENSES",
     "STYLES",
+    "STYLES_V5",
     "TEAMMATES",
     "DefenseStyle",
     "Intent",
@@ -32,8 +41,10 @@ __all__ = [
     "ScriptedMatch",
     "ScriptedTeam",
     "TeamMemory",
+    "TeamStyle",
     "play_scripted",
     "register_teammate",
     "resolve_teammate",
     "sample_styles",
+    "sample_teams",
 ]

@@ -33,6 +33,7 @@ class TeamMemory:
     pass_to: torch.Tensor  # [B, P] long, receiver of an intended pass (player index)
     receiver: torch.Tensor  # [B] long, player a released pass or dribble is for (-1: nobody)
     receive_at: torch.Tensor  # [B, 2] m, where that pass or dribble was aimed
+    passer: torch.Tensor  # [B] long, who made the pass now in play (-1: none; for wall passes)
     passes: torch.Tensor  # [B] int32, released passes this episode
     shots: torch.Tensor  # [B] int32
     dribbles: torch.Tensor  # [B] int32
@@ -51,6 +52,7 @@ class TeamMemory:
             pass_to=torch.zeros(batch_size, num_players, dtype=torch.long, device=device),
             receiver=torch.full((batch_size,), -1, dtype=torch.long, device=device),
             receive_at=torch.zeros(batch_size, 2, device=device),
+            passer=torch.full((batch_size,), -1, dtype=torch.long, device=device),
             passes=count,
             shots=count.clone(),
             dribbles=count.clone(),

@@ -3,7 +3,9 @@
 A teammate type is either
 
 * an :class:`~envs.hfo.behaviors.offense.OffenseStyle` -- a point of the parameterised offense
-  (the seven built-in types are such points); all such types share one vectorised pass; or
+  that every player of the team plays, or a :class:`~envs.hfo.behaviors.offense.TeamStyle` -- a
+  style per role (the seven built-in types are such teams); all such types share one vectorised
+  pass; or
 * an :class:`OffenseBehavior` subclass -- structurally different code, run on the sub-batch of
   episodes that use it.
 
@@ -28,7 +30,7 @@ import torch
 
 from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle, scripted_defense
 from envs.hfo.behaviors.memory import TeamMemory
-from envs.hfo.behaviors.offense import STYLES, OffenseStyle, style_offense
+from envs.hfo.behaviors.offense import STYLES, OffenseStyle, TeamStyle, role_table, style_offense
 from envs.hfo.params import HFOConfig, ServerParams
 from envs.hfo.skills import Action, AgentPlan, Intercept, Plan, intercept
 from envs.hfo.state import Commands, WorldState
@@ -59,13 +61,15 @@ class OffenseBehavior:
         raise NotImplementedError
 
 
-TeammateSpec = str | OffenseStyle | OffenseBehavior | type
-TEAMMATES: dict[str, OffenseStyle | type[OffenseBehavior]] = dict(STYLES)
+Style = OffenseStyle | TeamStyle
+TeammateSpec = str | Style | OffenseBehavior | type
+TEAMMATES: dict[str, Style | type[OffenseBehavior]] = dict(STYLES)
 
 
-def register_teammate(name: str, style: OffenseStyle | None = None):
-    """Register a teammate type: ``register_teammate("x", OffenseStyle(...))`` for a style, or
-    ``@register_teammate("x")`` on an :class:`OffenseBehavior` subclass."""
+def register_teammate(name: str, style: Style | None = None):
+    """Register a teammate type: ``register_teammate("x", OffenseStyle(...))`` for a style (or a
+    :class:`TeamStyle`), or ``@register_teammate("x")`` on an :class:`OffenseBehavior`
+    subclass."""
     if name in TEAMMATES:
         raise ValueError(f"teammate type {name!r} is already registered")
     if style is not None:
@@ -82,19 +86,20 @@ def register_teammate(name: str, style: OffenseStyle | None = None):
     return wrap
 
 
-def resolve_teammate(spec: TeammateSpec) -> OffenseStyle | OffenseBehavior:
+def resolve_teammate(spec: TeammateSpec) -> Style | OffenseBehavior:
     """A registered name, a ``module:Class`` path, a style or a behaviour -> a usable type."""
-    if isinstance(spec, (OffenseStyle, OffenseBehavior)):
+    if isinstance(spec, (OffenseStyle, TeamStyle, OffenseBehavior)):
         return spec
     if isinstance(spec, type) and issubclass(spec, OffenseBehavior):
         return spec()
     if not isinstance(spec, str):
         raise TypeError(
-            f"a teammate type is a name, 'module:Class', OffenseStyle or behaviour, got {spec!r}"
+            "a teammate type is a name, 'module:Class', OffenseStyle, TeamStyle or behaviour, "
+            f"got {spec!r}"
         )
     if spec in TEAMMATES:
         found = TEAMMATES[spec]
-        return found if isinstance(found, OffenseStyle) else found()
+        return found if isinstance(found, (OffenseStyle, TeamStyle)) else found()
     if ":" in spec:
         module_name, _, attr = spec.partition(":")
         try:
@@ -146,10 +151,10 @@ class ScriptedTeam:
         self.defense = defense
         self.device = torch.device(device)
         rows = [
-            t.as_tensor() if isinstance(t, OffenseStyle) else OffenseStyle().as_tensor()
+            role_table(t if isinstance(t, (OffenseStyle, TeamStyle)) else OffenseStyle())
             for t in self.types
         ]
-        self.style_table = torch.stack(rows).to(self.device)  # [T, S]
+        self.style_table = torch.stack(rows).to(self.device)  # [T, R, S], a row per role
         self.custom = {i: t for i, t in enumerate(self.types) if isinstance(t, OffenseBehavior)}
 
     def act(

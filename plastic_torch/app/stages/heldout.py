@@ -1,6 +1,6 @@
 """``plastic heldout``: PLASTIC and the baselines when the true type is not in the library.
 
-* ``sampled``: the trials' types are new styles drawn by ``sample_styles`` (no policy or model
+* ``sampled``: the trials' types are new teams drawn by ``sample_teams`` (no policy or model
   was trained with them), with the whole library;
 * ``leave_one_out``: the trials' types are the library's, but each trial's library lacks its
   own type's entry (``allowed``), and its combined policy was fitted without that type.
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import torch
 
-from envs.hfo.behaviors import sample_styles
+from envs.hfo.behaviors import sample_teams
 from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.reports.evaluation import write_report
 from plastic_torch.app.run_dir import RunDir
@@ -63,8 +63,8 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     with run_dir.stage(exp, "heldout", spec.env_version) as record:
         library = load_library(exp, run_dir.library(), spec)
         generator = torch.Generator().manual_seed(derive_seed(exp.seed, "heldout.styles"))
-        styles = sample_styles(exp.heldout.types, generator)
-        print(f"== held out: {len(styles)} sampled styles ==")
+        styles = sample_teams(exp.heldout.types, generator)
+        print(f"== held out: {len(styles)} sampled teams ==")
         types = trial_types(exp, trials, len(styles))
         sampled = run_methods(exp, spec, library, styles, SAMPLED_METHODS, types, episodes)
 
@@ -93,7 +93,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         )
         loo.insert(1, combined)
     styles_meta = [asdict(s) for s in styles]
-    held_out = [f"sampled style {k}" for k in range(len(styles))]
+    held_out = [f"sampled team {k}" for k in range(len(styles))]
     meta = eval_meta(
         exp,
         run_dir,

@@ -10,31 +10,36 @@ import torch
 from envs.hfo.behaviors import (
     BOUNDS,
     STYLES,
+    STYLES_V5,
     TEAMMATES,
     OffenseBehavior,
     OffenseStyle,
     ScriptedMatch,
     ScriptedTeam,
+    TeamStyle,
     play_scripted,
     register_teammate,
     resolve_teammate,
     sample_styles,
 )
-from envs.hfo.behaviors.offense import KNOBS
+from envs.hfo.behaviors.offense import CONVENTIONS, KNOBS
 from envs.hfo.params import HFOConfig
 from envs.hfo.skills import Action
 from envs.hfo.tools.behavior_report import STATS, behavior_report, distinct_pairs
 from envs.hfo.tools.kick_outcomes import OUTCOMES
 
+ZOO_KNOBS = {"pass_gain_min"}  # presser and winger: only passes that gain 8 m
 
-def test_seven_named_styles_within_bounds():
+
+def test_seven_named_types_within_bounds():
     assert len(STYLES) == 7
-    for name, style in STYLES.items():
-        assert name in TEAMMATES
-        for field, (low, high) in BOUNDS.items():
-            assert low <= getattr(style, field) <= high, (name, field)
-        for knob in KNOBS:  # the rule knobs stay off in the zoo
-            assert getattr(style, knob) == getattr(OffenseStyle(), knob), (name, knob)
+    for name, team in STYLES.items():
+        assert name in TEAMMATES and isinstance(team, TeamStyle)
+        for style in team.roles:
+            for field, (low, high) in BOUNDS.items():
+                assert low <= getattr(style, field) <= high, (name, field)
+            for knob in set(KNOBS) - ZOO_KNOBS:  # other rule knobs stay off in the zoo
+                assert getattr(style, knob) == getattr(OffenseStyle(), knob), (name, knob)
 
 
 def test_sampled_styles_are_seeded_and_within_bounds():
@@ -54,12 +59,14 @@ def test_sampled_styles_draw_only_the_style_parameters():
     styles = sample_styles(4, torch.Generator().manual_seed(11))
     low, high = BOUNDS["shoot_range"]
     assert [s.shoot_range for s in styles] == [low + (high - low) * x for x in u[:, 0].tolist()]
-    assert list(BOUNDS) == OffenseStyle.field_names()[: len(BOUNDS)]
-    assert set(KNOBS) == set(OffenseStyle.field_names()[len(BOUNDS) :])
+    fields = OffenseStyle.field_names()
+    assert list(BOUNDS) == fields[: len(BOUNDS)]
+    assert list(CONVENTIONS) == fields[len(BOUNDS) : len(BOUNDS) + len(CONVENTIONS)]
+    assert set(KNOBS) == set(fields[len(BOUNDS) + len(CONVENTIONS) :])
 
 
 def test_unknown_teammate_names_the_registered_ones():
-    with pytest.raises(ValueError, match="sharpshooter"):
+    with pytest.raises(ValueError, match="striker"):
         resolve_teammate("nobody")
     with pytest.raises(ValueError, match="cannot be imported"):
         resolve_teammate("no_such_module:Thing")
@@ -76,7 +83,7 @@ class Statue(OffenseBehavior):
 
 def test_custom_class_runs_beside_styles_in_one_batch():
     config = HFOConfig.preset("limited", deterministic=True)
-    team = ScriptedTeam(config, ["formation", Statue, "envs.hfo.behaviors.examples:KickAndRush"])
+    team = ScriptedTeam(config, ["playmaker", Statue, "envs.hfo.behaviors.examples:KickAndRush"])
     types = torch.tensor([0, 1, 2, 0, 1, 2])
     match = ScriptedMatch(config, team, types, 6, seed=1, autoreset=False)
     start = match.state.player_pos[:, :2].clone()
@@ -91,7 +98,7 @@ def test_registered_names_and_module_paths_resolve():
     import envs.hfo.behaviors.examples as examples
 
     assert isinstance(resolve_teammate("kick_and_rush"), examples.KickAndRush)
-    assert resolve_teammate("sharpshooter") == STYLES["sharpshooter"]
+    assert resolve_teammate("striker") == STYLES["striker"]
     register_teammate("test_lazy", OffenseStyle(off_ball_power=40.0))
     try:
         assert resolve_teammate("test_lazy").off_ball_power == 40.0
@@ -104,7 +111,7 @@ def test_registered_names_and_module_paths_resolve():
 def test_teammates_pass_to_the_player_in_the_ad_hoc_slot():
     # offense player 0 is where the ad hoc agent plays: scripted teammates must pass to it
     config = HFOConfig.preset("limited")
-    team = ScriptedTeam(config, ["possession"])
+    team = ScriptedTeam(config, ["wall_pass"])
     passes_to_slot0 = 0
 
     def count(before, before_memory, after, memory):
@@ -153,7 +160,7 @@ def test_a_decided_pass_sends_its_receiver_to_the_aim():
         speed=memory.speed.index_fill(1, torch.tensor([1]), 1.5),
         pass_to=memory.pass_to.index_fill(1, torch.tensor([1]), 2),
     )
-    params = STYLES["possession"].as_tensor()[None]
+    params = STYLES_V5["possession"].as_tensor()[None]
     icpt = intercept(state, config.server)
     plan, _, _ = style_offense(state, memory, params, icpt, config.server)
     assert plan.target[0, 2].tolist() == [32.0, 14.0]
@@ -184,7 +191,7 @@ def test_the_agents_decided_pass_sends_its_receiver_to_the_aim():
         kick_speed=torch.tensor([1.5]),
         pass_to=torch.tensor([1]),
     )
-    params = STYLES["possession"].as_tensor()[None]
+    params = STYLES_V5["possession"].as_tensor()[None]
     icpt = intercept(state, config.server)
     plan, _, _ = style_offense(state, memory, params, icpt, config.server, agent)
     assert plan.target[0, 1].tolist() == [27.0, 3.0]
@@ -199,7 +206,7 @@ def test_full_hfo_passes_reach_their_receivers():
     # Before env v4 the receiver kept running to its own position while the passer collected
     # and kicked: 75 % of possession's passes in full HFO reached a teammate and 23 % rolled out
     # of bounds untouched (now about 97 % and 0.3 %)
-    report = behavior_report("full", episodes=300, teammates=("possession",), seed=1)
+    report = behavior_report("full", episodes=300, teammates=(STYLES_V5["possession"],), seed=1)
     (t,) = report.types
     assert t.kick_fraction[("pass", "teammate")][0] > 0.9
     # env v5: a defender's tackle reaches ~1.5 m, beyond the 1.085 m kickable distance that

@@ -25,7 +25,7 @@ def commands_for(ball, players, body, ball_vel=(0.0, 0.0), defense="press", **fi
         ball_vel=torch.tensor([ball_vel]),
     )
     state = state.replace(**fields)
-    team = ScriptedTeam(CONFIG, ("formation",), defense=defense)
+    team = ScriptedTeam(CONFIG, ("playmaker",), defense=defense)
     memory = TeamMemory.empty(1, 3)
     cmds, _, _ = team.act(state, memory, torch.zeros(1, dtype=torch.long))
     return cmds

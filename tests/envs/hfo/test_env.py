@@ -232,7 +232,7 @@ def test_an_oblique_shot_past_the_goalie_goes_in():
 
 
 def test_pass_to_an_unmarked_teammate_15m_away_is_received():
-    env = make_env("limited", num_envs=100, seed=2, teammates="possession")
+    env = make_env("limited", num_envs=100, seed=2, teammates="wall_pass")
     # agent with the ball at (20, 0), teammate at (35, 0), defenders far away
     place(
         env,
@@ -313,7 +313,7 @@ def test_short_dribble_keeps_the_ball():
     ],
 )
 def test_off_ball_moves_change_distance_the_right_way(name, reference, closer):
-    env = make_env("limited", num_envs=50, seed=4, teammates="formation", illegal_action="raise")
+    env = make_env("limited", num_envs=50, seed=4, teammates="playmaker", illegal_action="raise")
     players = [[20.0, 0.0], [28.0, 8.0], [52.5, 0.0], [27.0, -6.0]]
     place(env, [10.0, 12.0], players, body=[90.0, 0.0, 180.0, 180.0])
 

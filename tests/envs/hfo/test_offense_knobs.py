@@ -7,7 +7,8 @@ import dataclasses
 import pytest
 import torch
 
-from envs.hfo.behaviors import STYLES, OffenseStyle, play_scripted
+from envs.hfo.behaviors import STYLES_V5 as STYLES
+from envs.hfo.behaviors import OffenseStyle, play_scripted
 from envs.hfo.behaviors.memory import Intent, TeamMemory
 from envs.hfo.behaviors.offense import style_offense
 from envs.hfo.behaviors.offense.holder import decide
@@ -138,5 +139,5 @@ def test_knobs_play_whole_matches():
     played = play_scripted(config, styles, None, 70, seed=3)
     assert bool(played.state.done.all())
     assert int(played.memory.passes.sum()) == 0
-    base = play_scripted(config, tuple(STYLES), None, 70, seed=3)
+    base = play_scripted(config, tuple(STYLES.values()), None, 70, seed=3)
     assert int(base.memory.passes.sum()) > 0

@@ -30,14 +30,14 @@ REPO = Path(__file__).parents[3]
 
 
 def factory(seed: int, num_envs: int):
-    return make_env("limited", num_envs=num_envs, seed=seed, teammates="formation", mode="async")
+    return make_env("limited", num_envs=num_envs, seed=seed, teammates="playmaker", mode="async")
 
 
 def test_collect_gives_exactly_the_requested_episodes(tmp_path):
     config = CollectConfig(episodes=250, num_envs=64, shard_episodes=100, frames_per_batch=16)
     collect = dict(log=lambda _: None, env_version=ENV_VERSION)
-    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, **collect)
-    data = load_transitions(tmp_path / "formation")
+    collect_type(tmp_path, "playmaker", factory, RandomLegalPolicy(0), config, **collect)
+    data = load_transitions(tmp_path / "playmaker")
     episodes = data["episode"].unique()
     assert torch.equal(episodes, torch.arange(250))
     assert int(data["done"].sum()) == 250  # each episode ends exactly once
@@ -45,26 +45,26 @@ def test_collect_gives_exactly_the_requested_episodes(tmp_path):
     last.scatter_reduce_(0, data["episode"], torch.arange(len(data)), reduce="amax")
     assert data["done"][last].all()  # ... with its last transition
     assert (data["tau"] >= 1).all() and torch.isfinite(data["observation"]).all()
-    progress = json.loads((tmp_path / "formation" / "progress.json").read_text())
+    progress = json.loads((tmp_path / "playmaker" / "progress.json").read_text())
     assert progress["env_version"] == ENV_VERSION  # recorded, so a later version refuses it
     # a second run finds everything done and adds nothing
-    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, **collect)
-    assert len(load_transitions(tmp_path / "formation")) == len(data)
+    collect_type(tmp_path, "playmaker", factory, RandomLegalPolicy(0), config, **collect)
+    assert len(load_transitions(tmp_path / "playmaker")) == len(data)
 
 
 def test_collect_refuses_a_folder_with_other_settings(tmp_path):
     config = CollectConfig(episodes=20, num_envs=16, shard_episodes=20, frames_per_batch=8)
-    collect_type(tmp_path, "formation", factory, RandomLegalPolicy(0), config, log=lambda _: None)
+    collect_type(tmp_path, "playmaker", factory, RandomLegalPolicy(0), config, log=lambda _: None)
     other = CollectConfig(episodes=40, num_envs=16, shard_episodes=20, frames_per_batch=8)
     with pytest.raises(ValueError, match="other settings"):
         collect_type(
-            tmp_path, "formation", factory, RandomLegalPolicy(0), other, log=lambda _: None
+            tmp_path, "playmaker", factory, RandomLegalPolicy(0), other, log=lambda _: None
         )
 
 
 def test_data_from_another_env_version_is_refused_and_kept(tmp_path):
     config = CollectConfig(episodes=20, num_envs=16, shard_episodes=10, frames_per_batch=8)
-    folder = tmp_path / "formation"
+    folder = tmp_path / "playmaker"
     assert [k for k, _ in missing_shards(folder, config, "v2")] == [0, 1]
     data = TensorDict({"x": torch.arange(5.0)}, batch_size=[5])
     write_shard(folder, config, 0, data, env_version="v2")
@@ -106,8 +106,8 @@ def _plastic(args, cwd):
 @pytest.mark.parametrize("backend", ["local", pytest.param("ray", marks=pytest.mark.slow)])
 def test_collect_killed_and_resumed_loses_and_duplicates_nothing(tmp_path, backend):
     (tmp_path / "exp.toml").write_text(SMOKE)
-    progress = tmp_path / "runs" / "t__0" / "data" / "formation" / "progress.json"
-    command = ["collect", "--config", "exp.toml", "--types", "formation"]
+    progress = tmp_path / "runs" / "t__0" / "data" / "playmaker" / "progress.json"
+    command = ["collect", "--config", "exp.toml", "--types", "playmaker"]
     command += ["--set", f"workers.backend={backend}"]
     proc = _plastic(command, tmp_path)
     deadline = time.time() + 180
@@ -132,7 +132,7 @@ def test_collect_train_and_load_the_library(tmp_path):
         proc = _plastic([stage, "--config", "exp.toml"], tmp_path)
         assert proc.wait(timeout=600) == 0, proc.stderr.read()
     library = PolicyLibrary.load(tmp_path / "runs" / "t__0" / "library")
-    assert library.names == ["formation", "soloist"] and library.combined is not None
+    assert library.names == ["playmaker", "soloist"] and library.combined is not None
     library.check_compatible("paper", 8, 11, 1)  # limited HFO
     with pytest.raises(LibraryError, match="num_teammates"):
         library.check_compatible("hfo", 20, 13, 3)  # a full-HFO env is refused
@@ -174,8 +174,8 @@ def test_collect_train_and_load_the_library(tmp_path):
         assert f"{fraction[0]:.3f} ± {se[0]:.3f}" in row
         assert f"| {sum(fraction) / 3:.3f} |" in row
     cross = json.loads((results / "crossplay.json").read_text())
-    assert cross["rows"] == ["formation", "soloist", "combined", "random", "heuristic"]
-    assert cross["columns"] == ["formation", "soloist"] and cross["episodes"][0] == [10, 10]
+    assert cross["rows"] == ["playmaker", "soloist", "combined", "random", "heuristic"]
+    assert cross["columns"] == ["playmaker", "soloist"] and cross["episodes"][0] == [10, 10]
     cross_table = (results / "crossplay.md").read_text()
     assert f"{cross['fraction'][2][1]:.3f} ± {cross['stderr'][2][1]:.3f}" in cross_table
     # held-out types: sampled styles, and leave-one-type-out libraries
@@ -202,10 +202,10 @@ def test_collect_train_and_load_the_library(tmp_path):
     held_styles = sampled["meta"]["styles"]
     assert len(held_styles) == 3 and all("shoot_range" in s for s in held_styles)
     loo = PolicyLibrary.load(tmp_path / "runs" / "t__0" / "library_loo")
-    assert loo.names == ["formation", "soloist"]
+    assert loo.names == ["playmaker", "soloist"]
     assert [e.info["transitions"] for e in loo.entries.values()] == [
         library["soloist"].info["transitions"],
-        library["formation"].info["transitions"],
+        library["playmaker"].info["transitions"],
     ]
 
 

@@ -13,7 +13,7 @@ from plastic_torch.app.config import load_experiment
 from plastic_torch.app.task import task_spec
 from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
 
-TYPES = ["formation", "long_ball"]
+TYPES = ["soloist", "striker"]
 SPEC = task_spec(load_experiment(None))
 
 
@@ -40,7 +40,8 @@ def test_every_cell_plays_its_episodes_with_its_actor_and_type():
     assert torch.equal(result.episodes, torch.full((2, 2), 60))  # exactly the episodes asked
     assert ((result.goals >= 0) & (result.goals <= 60)).all()
     assert seen == {"random": {0, 1}, "heuristic": {0, 1}}  # each actor met each type
-    # formation's team scores far more than long_ball's (behaviour report: 0.66 vs 0.07)
+    # a soloist plays on its own; a striker never goes for a loose ball, which these agents
+    # (random and heuristic) often leave
     assert result.goals[:, 0].sum() > result.goals[:, 1].sum()
 
 

@@ -77,7 +77,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 
 def test_collection_on_cuda_has_the_cpu_statistics(runs):
-    for teammate in ("formation", "soloist"):
+    for teammate in ("playmaker", "soloist"):
         cpu, cuda = (load_transitions(runs[d] / "data" / teammate) for d in ("cpu", "cuda"))
         assert cuda["observation"].device.type == "cpu"  # shards are stored on the CPU
         assert int(cpu["done"].sum()) == int(cuda["done"].sum()) == 400  # episodes
@@ -90,7 +90,7 @@ def test_collection_on_cuda_has_the_cpu_statistics(runs):
 
 def test_fqi_on_cuda_fits_the_cpu_q_on_the_same_data(runs):
     exp = load_experiment(None, ["fqi.iterations=3", "fqi.progress=false"])
-    data = load_transitions(runs["cpu"] / "data" / "formation")
+    data = load_transitions(runs["cpu"] / "data" / "playmaker")
     cuda_fqi = dataclasses.replace(exp.fqi, device="cuda")
     q_cpu, _ = fit_policy(data, exp.q, exp.fqi, 11)
     q_cuda, _ = fit_policy(data, exp.q, cuda_fqi, 11)

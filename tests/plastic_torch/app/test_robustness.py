@@ -31,7 +31,7 @@ def _shards(folder: Path, inputs=None) -> None:
 
 
 def test_a_truncated_shard_is_refused_by_name_left_as_is_and_collected_again(tmp_path):
-    folder = tmp_path / "formation"
+    folder = tmp_path / "playmaker"
     _shards(folder)
     target = folder / "shard_00001" / "y.memmap"
     target.write_bytes(target.read_bytes()[:30])  # 30 of 72 bytes
@@ -45,7 +45,7 @@ def test_a_truncated_shard_is_refused_by_name_left_as_is_and_collected_again(tmp
 
 @pytest.mark.parametrize("damage", ["file", "folder", "meta"])
 def test_missing_shard_files_are_named(tmp_path, damage):
-    folder = tmp_path / "formation"
+    folder = tmp_path / "playmaker"
     _shards(folder)
     shard = folder / "shard_00000"
     if damage == "file":
@@ -65,7 +65,7 @@ def test_missing_shard_files_are_named(tmp_path, damage):
 
 
 def test_an_unfinished_collection_is_refused_unless_allowed(tmp_path):
-    folder = tmp_path / "formation"
+    folder = tmp_path / "playmaker"
     data = TensorDict({"x": torch.arange(6.0)}, batch_size=[6])
     write_shard(folder, CONFIG, 0, data, env_version="v9")
     with pytest.raises(ValueError, match=r"unfinished collection: 1 of 2 shards \(missing \[1\]\)"):
@@ -78,12 +78,12 @@ def test_data_from_other_inputs_is_refused_naming_the_fields(tmp_path):
     spec = task_spec(exp)
     from plastic_torch.app.task import data_inputs
 
-    folder = tmp_path / "formation"
-    _shards(folder, data_inputs(exp, spec, "formation"))
+    folder = tmp_path / "playmaker"
+    _shards(folder, data_inputs(exp, spec, "playmaker"))
     changed = load_experiment(None, ["hfo.time_limit=300"])
     with pytest.raises(ValueError, match=r"hfo.time_limit: 500 -> 300"):
-        missing_shards(folder, CONFIG, "v9", data_inputs(changed, spec, "formation"))
-    assert len(load_transitions(folder, "v9", data_inputs(exp, spec, "formation"))) == 12
+        missing_shards(folder, CONFIG, "v9", data_inputs(changed, spec, "playmaker"))
+    assert len(load_transitions(folder, "v9", data_inputs(exp, spec, "playmaker"))) == 12
 
 
 def _tiny_library(exp) -> PolicyLibrary:
@@ -135,8 +135,8 @@ def test_beliefs_are_drawn_for_fewer_trials_than_four_and_results_replace_whole(
         (["evaluate", "--trials", "0"], "trials = 0: must be an integer >= 1"),
         (["evaluate", "--trials", "-3"], "trials = -3"),
         (["evaluate", "--episodes", "-1"], "episodes = -1"),
-        (["collect", "--set", "env.teammates=['possession', 'my.module:Nope']"], "my.module:Nope"),
-        (["collect", "--set", "env.teammates='possession'"], "must be a list of names"),
+        (["collect", "--set", "env.teammates=['wall_pass', 'my.module:Nope']"], "my.module:Nope"),
+        (["collect", "--set", "env.teammates='wall_pass'"], "must be a list of names"),
         (["collect", "--set", "collect.num_envs='many'"], "[collect] num_envs = 'many' must be"),
         (["evaluate"], "library"),  # no library in the run folder yet
         (["train"], "progress.json"),  # nothing collected yet
@@ -171,7 +171,7 @@ def test_an_evaluation_reuses_the_chunks_an_earlier_run_finished(tmp_path, monke
 
     exp = load_experiment(None, ["workers.num_workers=2"])
     spec, library = task_spec(exp), _tiny_library(exp)
-    teammates = ["formation", "soloist"]
+    teammates = ["playmaker", "soloist"]
     types = torch.tensor([0, 1, 1, 0])
     cache = PieceCache(tmp_path / "pieces")
     key = {"library": "tiny"}

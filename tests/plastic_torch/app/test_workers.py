@@ -72,7 +72,7 @@ def test_ray_collection_writes_the_same_shards_as_local(ray_pool, tmp_path, monk
         _experiment(tmp_path / "w.toml", "name='w_ray'", "workers.backend='ray'"),
     ):
         collect.run(exp, RunDir.for_experiment(exp))
-    for teammate in ("formation", "soloist"):
+    for teammate in ("playmaker", "soloist"):
         local = load_transitions(tmp_path / "runs" / "w__0" / "data" / teammate)
         remote = load_transitions(tmp_path / "runs" / "w_ray__0" / "data" / teammate)
         assert torch.equal(local["episode"].unique(), torch.arange(120))
@@ -166,7 +166,7 @@ def test_processes_give_the_results_of_the_same_chunks_in_this_process(tmp_path,
         runs[backend] = run_methods(exp, spec, library, library.names, methods, types, 2)
         if backend == "local":  # the same library for both
             shutil.copytree(run.library(), tmp_path / "runs" / "processes__0" / "library")
-    for teammate in ("formation", "soloist"):
+    for teammate in ("playmaker", "soloist"):
         local = load_transitions(tmp_path / "runs" / "local__0" / "data" / teammate)
         procs = load_transitions(tmp_path / "runs" / "processes__0" / "data" / teammate)
         assert (local == procs).all()

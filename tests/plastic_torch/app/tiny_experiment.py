@@ -10,7 +10,7 @@ name = "{name}"
 [hfo]
 preset = "limited"
 [env]
-teammates = ["formation", "soloist"]
+teammates = ["playmaker", "soloist"]
 [collect]
 episodes = {episodes}
 num_envs = 32

@@ -8,10 +8,14 @@ A holder without an intent weighs three kinds of kick candidates, all evaluated 
   ``pass_arrival`` m/cycle;
 * **dribbles** ``dribble_length`` m ahead in each of :data:`DRIBBLE_TURNS` off the goal direction.
 
-Then, by priority: shoot (within ``shoot_range`` and ``shoot_safety``) > pass under pressure (an
-opponent within ``pass_pressure`` m) > dribble > pass > a desperate shot near the goal > under
-pressure, the less risky of the best pass and the best dribble > hold the ball. The rule knobs of
-:mod:`~envs.hfo.behaviors.offense.style` switch parts of this off.
+* with the ``return_pass`` convention, the **wall pass**: straight back to the player whose pass
+  it has just received, aimed :data:`RETURN_LEAD` m ahead of that player towards the goal.
+
+Then, by priority: shoot (within ``shoot_range`` and ``shoot_safety``) > a wall pass that beats
+every defender > pass under pressure (an opponent within ``pass_pressure`` m) > dribble > pass >
+a desperate shot near the goal > under pressure, the less risky of the best pass and the best
+dribble > hold the ball. The rule knobs of :mod:`~envs.hfo.behaviors.offense.style` switch parts
+of this off.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ PROGRESS_SCALE = 20.0  # m of progress towards the goal worth as much as full op
 MIN_PRESSURE = 2.5  # m, an opponent this close presses whatever pass_pressure says
 DESPERATE_RANGE = 1.3  # x shoot_range: a pressed holder this near the goal may shoot anyway
 LINE_MARGIN = 3.0  # m, a kick target stays this far inside the half field's lines
+RETURN_LEAD = 5.0  # m, a wall pass leads its receiver this far towards the goal
 
 
 def decide(
@@ -60,15 +65,17 @@ def decide(
     state: WorldState,
     params: torch.Tensor,
     server: ServerParams,
+    passer: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Decisions of the H holders (episode ``b`` ``[H]``, offense player ``p`` ``[H]``) without an
-    intent, by their episodes' styles (``params`` ``[B, S]``).
+    intent, by their styles (``params`` ``[B, S]`` per episode or ``[B, n_off, S]`` per player).
+    ``passer`` (``[H]``, -1: none) is who made the pass in play, for wall passes.
 
     Returns ``(intent [H], target [H, 2], speed [H], pass_to [H])`` (``pass_to`` is the holder
     itself unless it passes).
     """
     n_off = state.num_offense
-    style = params[b]  # [H, S]
+    style = params[b] if params.dim() == 2 else params[b, p]  # [H, S]
     ball = state.ball_pos[b]  # [H, 2]
     me = state.player_pos[b, p]  # [H, 2]
     opponents = state.player_pos[b, n_off:]  # [H, O, 2]
@@ -82,16 +89,20 @@ def decide(
     mates, mates_vel = state.player_pos[b, :n_off], state.player_vel[b, :n_off]  # [H, n_off, 2]
     passes = _pass_candidates(style, ball, mates, mates_vel, server)
     drib, drib_speed, length = _dribble_candidates(style, ball, goal, server)
+    passer = torch.full_like(p, -1) if passer is None else passer
+    back, back_speed = _wall_pass(style, ball, mates, passer, goal, server)
     margins = kick_margins(
         ball,
-        torch.cat((shots, passes.lead, drib), dim=1),
-        torch.cat((shot_speed, passes.speed, drib_speed), dim=1),
+        torch.cat((shots, passes.lead, drib, back[:, None]), dim=1),
+        torch.cat((shot_speed, passes.speed, drib_speed, back_speed[:, None]), dim=1),
         opponents,
         server,
     )
-    shot_margin, pass_margin, drib_margin = margins.split(
-        [SHOT_TARGETS, n_off, len(DRIBBLE_TURNS)], dim=1
+    shot_margin, pass_margin, drib_margin, back_margin = margins.split(
+        [SHOT_TARGETS, n_off, len(DRIBBLE_TURNS), 1], dim=1
     )
+    wall = (style_param(style, "return_pass") > 0.5) & (passer >= 0) & (passer != p)
+    wall &= (back_margin[:, 0] < 0) & _inside(back, server)
 
     best_shot = safest_shot(shot_margin, goal_mouth[:, 1])  # [H]
     can_shoot = (goal_dist <= style_param(style, "shoot_range")) & (
@@ -131,24 +142,46 @@ def decide(
     intent = torch.where(can_pass, int(Intent.PASS), intent)
     intent = torch.where(can_dribble, int(Intent.DRIBBLE), intent)
     intent = torch.where(can_pass & pressed & pressure_pass, int(Intent.PASS), intent)
+    intent = torch.where(wall, int(Intent.PASS), intent)
     intent = torch.where(can_shoot, int(Intent.SHOOT), intent)
+    wall &= ~can_shoot
 
     target = torch.where(
         (intent == Intent.PASS)[:, None],
-        pass_target,
+        torch.where(wall[:, None], back, pass_target),
         torch.where(
             (intent == Intent.DRIBBLE)[:, None], drib[rows, best_drib], shots[rows, best_shot]
         ),
     )
     speed = torch.where(
         intent == Intent.PASS,
-        passes.speed[rows, best_pass],
+        torch.where(wall, back_speed, passes.speed[rows, best_pass]),
         torch.where(
             intent == Intent.DRIBBLE, drib_speed[:, 0], torch.full_like(length, SHOT_SPEED)
         ),
     )
-    pass_to = torch.where(intent == Intent.PASS, best_pass, p)
+    pass_to = torch.where(intent == Intent.PASS, torch.where(wall, passer, best_pass), p)
     return intent, target, speed, pass_to
+
+
+def _wall_pass(
+    style: torch.Tensor,
+    ball: torch.Tensor,
+    mates: torch.Tensor,
+    passer: torch.Tensor,
+    goal: torch.Tensor,
+    server: ServerParams,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The wall pass back to ``passer`` (``[H]``; -1: none, then a dummy at the ball):
+    ``(target [H, 2], speed [H])``, :data:`RETURN_LEAD` m from the passer towards the goal."""
+    rows = torch.arange(ball.shape[0], device=ball.device)
+    at = mates[rows, passer.clamp_min(0)]  # [H, 2]
+    to_goal = goal - at
+    target = at + RETURN_LEAD * to_goal / vec_norm(to_goal).clamp_min(1e-6)[:, None]
+    target = torch.where((passer >= 0)[:, None], target, ball)
+    dist = vec_norm(target - ball)
+    speed = kick_speed_for_arrival(dist, style_param(style, "pass_arrival"), server)
+    return target, speed
 
 
 @dataclass(frozen=True)
@@ -198,14 +231,21 @@ def _passable(
     server: ServerParams,
 ) -> torch.Tensor:
     """``[H, n_off]`` bool: the passes the rules allow at all, safe or not (to another attacker,
-    forward for ``forward_only`` styles, inside the field, and not barred by a knob)."""
+    forward for ``forward_only`` styles, within ``pass_reach`` and beyond ``pass_min_dist``,
+    inside the field, and not barred
+    by a knob)."""
     lanes = torch.arange(lead.shape[1], device=lead.device)[None]  # [1, n_off]
     barred = (lanes == p[:, None]) | (lanes == style_param(style, "unpassed_player")[:, None])
     forward_ok = (lead[..., 0] >= me[:, None, 0] - BEHIND_SLACK) | (
         style_param(style, "forward_only")[:, None] < 0.5
     )
     allowed = (style_param(style, "no_passes") < 0.5)[:, None]
-    return ~barred & forward_ok & _inside(lead, server) & allowed
+    reach = style_param(style, "pass_reach")[:, None]  # [H, 1]
+    dist = vec_norm(lead - me[:, None])
+    in_reach = ((reach <= 0) | (dist <= reach)) & (
+        dist >= style_param(style, "pass_min_dist")[:, None]
+    )
+    return ~barred & forward_ok & _inside(lead, server) & allowed & in_reach
 
 
 def _choose_pass(

@@ -21,19 +21,21 @@ import torch
 from envs.hfo.behaviors.memory import Intent, TeamMemory
 from envs.hfo.behaviors.offense.holder import decide
 from envs.hfo.behaviors.offense.positions import positions
-from envs.hfo.behaviors.offense.style import style_param
+from envs.hfo.behaviors.offense.style import CHASE_RULES, per_player, style_param
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
 from envs.hfo.skills import AgentPlan, Intercept, Plan, kick_to
 from envs.hfo.state import WorldState
 
-__all__ = ["style_offense"]
+__all__ = ["loose_ball_chasers", "style_offense"]
 
 
 CHASE_TOLERANCE = 0.3  # m, how near a chaser (or an awaiting receiver) goes to its point
 POSITION_TOLERANCE = 1.5  # m, ... and an attacker to its position
 CHASE_POWER = 100.0  # dash power of a chaser
 WAIT_CYCLES = 3  # a receiver that waits (come_to_ball 0) still meets a ball this near
+CENTRE_BAND = 3.0  # m: a ball this near the centre line is on both sides (``ball_side``)
+CHASE_QUICKEST, CHASE_NEVER, CHASE_ALWAYS, CHASE_BALL_SIDE = range(len(CHASE_RULES))
 
 
 def style_offense(
@@ -47,7 +49,8 @@ def style_offense(
     """What every offense player of every episode does this cycle.
 
     Args:
-        params: ``[B, S]`` the style of each episode's offense (rows of :class:`OffenseStyle`).
+        params: ``[B, S]`` the style of each episode's offense (rows of :class:`OffenseStyle`),
+            or ``[B, R, S]`` one per role (offense index; R at least ``n_off``).
         icpt: :func:`skills.intercept` of the state.
         agent: player 0's plan when an outside agent controls it: the scripted players neither
             decide nor kick for it, and its kicks join theirs in one :func:`kick_to` call.
@@ -57,11 +60,14 @@ def style_offense(
         ``agent``, ``[B]`` bool: player 0's kick sends the ball on its way this cycle.
     """
     n_off = state.num_offense
+    params = per_player(params, n_off)  # [B, n_off, S]
     in_reach = vec_norm(state.player_pos - state.ball_pos[:, None]) <= server.kickable_area
     kickable = in_reach[:, :n_off]  # [B, n_off]
     lanes = torch.arange(n_off, device=state.pos.device)[None]  # [1, n_off]
     scripted = kickable if agent is None else kickable & (lanes > 0)  # holders the script plays
     receiver = torch.where(in_reach.any(dim=1), -1, memory.receiver)  # [B]
+    # a defender with the ball in reach ends the passing move: nobody returns a pass after it
+    passer = torch.where(in_reach[:, n_off:].any(dim=1), -1, memory.passer)  # [B]
 
     # 1. holders without an intent decide
     intents = _Intents(
@@ -69,7 +75,7 @@ def style_offense(
         memory.target[:, :n_off],
         memory.speed[:, :n_off],
         memory.pass_to[:, :n_off],
-    ).decided(scripted, state, params, server)
+    ).decided(scripted, state, params, passer, server)
     # 2. off the ball: receivers and the quickest attacker go for the ball, the others position
     plan, chasing = _off_ball(state, memory, params, icpt, server, kickable, receiver)
     # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed, at its
@@ -87,6 +93,7 @@ def style_offense(
 
     # 3. holders kick (or collect, or hold the ball in front of them); the agent's kicks last
     plan, released, agent_released = _kicks(state, plan, scripted, intents, agent, server)
+    memory = memory.replace(passer=passer)
     memory, intents = _count_kicks(state, memory, scripted, intents, released, receiver, server)
     memory = _add_spread(state, memory, ~(kickable | chasing))
     memory = memory.replace(
@@ -108,14 +115,20 @@ class _Intents:
     pass_to: torch.Tensor  # long, the receiver of its pass (itself otherwise)
 
     def decided(
-        self, scripted: torch.Tensor, state: WorldState, params: torch.Tensor, server: ServerParams
+        self,
+        scripted: torch.Tensor,
+        state: WorldState,
+        params: torch.Tensor,
+        passer: torch.Tensor,
+        server: ServerParams,
     ) -> _Intents:
-        """These intents with the scripted holders' (``[B, n_off]`` bool) that had none decided."""
+        """These intents with the scripted holders' (``[B, n_off]`` bool) that had none decided
+        (``params`` ``[B, n_off, S]``; ``passer`` ``[B]``, who made the pass now in play)."""
         deciding = (scripted & (self.intent == Intent.NONE)).nonzero()
         if deciding.shape[0] == 0:
             return self
         b, p = deciding[:, 0], deciding[:, 1]
-        new = decide(b, p, state, params, server)
+        new = decide(b, p, state, params, server, passer[b])
         fields = [t.clone() for t in (self.intent, self.target, self.speed, self.pass_to)]
         for full, value in zip(fields, new):
             full[b, p] = value
@@ -132,24 +145,50 @@ def _off_ball(
     receiver: torch.Tensor,
 ) -> tuple[Plan, torch.Tensor]:
     """The plan of the attackers off the ball, and ``[B, n_off]`` bool: who chases it. The
-    receiver of a kick, or else the attacker quickest to the ball, goes for it (nobody while a
-    teammate has it); the others go to their positions."""
+    receiver of a kick goes for it; without one, the chasers of their ``chase`` rules (nobody
+    while a teammate has it); the others go to their positions."""
     n_off = state.num_offense
-    lanes = torch.arange(n_off, device=state.pos.device)[None]  # [1, n_off]
     goal_to = positions(state, params, server)  # [B, n_off, 2]
     cycles = icpt.cycles[:, :n_off]
-    unchasing = lanes == style_param(params, "unchasing_player")[:, None]  # a knob
-    quickest = torch.where(unchasing, math.inf, cycles).argmin(dim=1)  # [B]
-    chaser = torch.where(receiver >= 0, receiver, quickest)
-    chaser = torch.where(kickable.any(dim=1), -1, chaser)  # a teammate has it: nobody chases
-    chasing = lanes == chaser[:, None]  # [B, n_off]
-    waits = (receiver[:, None] == lanes) & (style_param(params, "come_to_ball")[:, None] < 0.5)
+    chasing = loose_ball_chasers(state, params, cycles)
+    chasing = torch.where((receiver >= 0)[:, None], _lanes(state) == receiver[:, None], chasing)
+    chasing &= ~kickable.any(dim=1, keepdim=True)  # a teammate has it: nobody chases
+    waits = (receiver[:, None] == _lanes(state)) & (style_param(params, "come_to_ball") < 0.5)
     waits &= cycles > WAIT_CYCLES
     meet = torch.where(waits[..., None], memory.receive_at[:, None], icpt.point[:, :n_off])
     goal_to = torch.where(chasing[..., None], meet, goal_to)
     tolerance = torch.where(chasing, CHASE_TOLERANCE, POSITION_TOLERANCE)
-    power = torch.where(chasing, CHASE_POWER, style_param(params, "off_ball_power")[:, None])
+    power = torch.where(chasing, CHASE_POWER, style_param(params, "off_ball_power"))
     return Plan(goal_to, tolerance, power), chasing
+
+
+def loose_ball_chasers(
+    state: WorldState, params: torch.Tensor, cycles: torch.Tensor
+) -> torch.Tensor:
+    """``[B, n_off]`` bool: who goes for a loose ball by the ``chase`` conventions (``params``
+    ``[B, n_off, S]``; ``cycles`` ``[B, n_off]`` each attacker's cycles to reach it).
+
+    ``always`` players go; of the ``quickest`` players and the ``ball_side`` players on the
+    ball's side (its y's sign, or within :data:`CENTRE_BAND` of the centre line), the quickest
+    goes; ``never`` players wait for a pass. A lone attacker chases whatever its rule (the rules
+    share out work among teammates; alone there is none to share).
+    """
+    lanes = _lanes(state)
+    rule = style_param(params, "chase").round().long()  # [B, n_off]
+    if state.num_offense == 1:
+        return torch.ones_like(rule, dtype=torch.bool)
+    ball_y = state.ball_pos[:, 1:2]
+    mine = (state.player_pos[:, : state.num_offense, 1] * ball_y > 0) | (ball_y.abs() < CENTRE_BAND)
+    candidate = (rule == CHASE_QUICKEST) | ((rule == CHASE_BALL_SIDE) & mine)
+    candidate &= lanes != style_param(params, "unchasing_player")  # a knob
+    quick = torch.where(candidate, cycles, math.inf)
+    quickest = quick.argmin(dim=1, keepdim=True)  # [B, 1]
+    first = (lanes == quickest) & candidate.any(dim=1, keepdim=True)
+    return first | (rule == CHASE_ALWAYS)
+
+
+def _lanes(state: WorldState) -> torch.Tensor:
+    return torch.arange(state.num_offense, device=state.pos.device)[None]  # [1, n_off]
 
 
 def _kicks(
@@ -213,7 +252,7 @@ def _count_kicks(
     kicking = scripted.nonzero()
     b, p = kicking[:, 0], kicking[:, 1]
     counts = {"passes": memory.passes, "shots": memory.shots, "dribbles": memory.dribbles}
-    shot_distance, receive_at = memory.shot_distance, memory.receive_at
+    shot_distance, receive_at, passer = memory.shot_distance, memory.receive_at, memory.passer
     if kicking.shape[0] > 0:
         released = released & ~state.done[b]  # ended (frozen) episodes count nothing more
         done_kind = torch.where(released, intents.intent[b, p], int(Intent.NONE))
@@ -230,16 +269,21 @@ def _count_kicks(
         )
         gone = released.nonzero()[:, 0]
         if gone.numel() > 0:
-            receiver, receive_at = receiver.clone(), receive_at.clone()
+            receiver, receive_at, passer = receiver.clone(), receive_at.clone(), passer.clone()
             bg, pg = b[gone], p[gone]
             shot = done_kind[gone] == Intent.SHOOT
             receiver[bg] = torch.where(shot, -1, intents.pass_to[bg, pg])
             receive_at[bg] = intents.target[bg, pg]
+            passer[bg] = torch.where(done_kind[gone] == Intent.PASS, pg, -1)
             intent = intents.intent.clone()
             intent[bg, pg] = int(Intent.NONE)
             intents = _Intents(intent, intents.target, intents.speed, intents.pass_to)
     memory = memory.replace(
-        receiver=receiver, receive_at=receive_at, shot_distance=shot_distance, **counts
+        receiver=receiver,
+        receive_at=receive_at,
+        passer=passer,
+        shot_distance=shot_distance,
+        **counts,
     )
     return memory, intents
 

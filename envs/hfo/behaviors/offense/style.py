@@ -1,11 +1,15 @@
-"""The offense's parameter space: :class:`OffenseStyle`, its bounds, the seven named styles of
-the zoo, and random styles for held-out tests.
+"""The offense's parameter space: :class:`OffenseStyle` (one player's way of playing), its
+bounds, :class:`TeamStyle` (a team's conventions: a style per role), and random styles and teams
+for held-out tests.
 
-A style is one row of floats per episode (:meth:`OffenseStyle.as_tensor`); the vectorised
-offense reads its columns by name with :func:`style_param`. Two kinds of fields:
+A style is one row of floats (:meth:`OffenseStyle.as_tensor`), a team a row per role; the
+vectorised offense reads the columns by name with :func:`style_param`. Three kinds of fields:
 
-* the **style parameters** (the first 17 fields, bounded by :data:`BOUNDS`): what sets the seven
-  types apart and what :func:`sample_styles` draws;
+* the **style parameters** (the first 17 fields, bounded by :data:`BOUNDS`): thresholds and
+  offsets, what :func:`sample_styles` draws;
+* the **conventions** (:data:`CONVENTIONS`): categorical rules -- who goes for a loose ball
+  (:data:`CHASE_RULES`), the wall pass, the formation table -- that :func:`sample_teams` draws
+  beside the style parameters;
 * the **rule knobs** (:data:`KNOBS`), switches of the holder's rules and of the positions that
   studies turn on (``studies/fourth_attacker``). Each is off by default, and off means the v4
   behaviour exactly; they are not sampled (drawing them too would change the draws of
@@ -22,15 +26,22 @@ import torch
 __all__ = [
     "BINARY",
     "BOUNDS",
+    "CHASE_RULES",
+    "CONVENTIONS",
     "KNOBS",
-    "STYLES",
+    "MAX_ROLES",
     "OffenseStyle",
+    "TeamStyle",
+    "per_player",
+    "role_table",
     "sample_styles",
+    "sample_teams",
     "style_param",
 ]
 
 #: the "no player" value of the knobs that name an offense index
 NOBODY = -1.0
+MAX_ROLES = 4  # the largest offense (full HFO)
 
 
 @dataclass(frozen=True)
@@ -55,6 +66,13 @@ class OffenseStyle:
     formation: float = 0.0  # 0..1 pull towards fixed formation slots
     off_ball_power: float = 80.0  # dash power off the ball
     come_to_ball: float = 1.0  # 1: a receiver meets the ball, 0: waits where the pass goes
+
+    # conventions (CONVENTIONS): categorical, default the agent2d-like rules of env v5
+    chase: float = 0.0  # who goes for a loose ball: an index into CHASE_RULES
+    return_pass: float = 0.0  # 1: a received pass goes straight back to its passer, led ahead
+    formation_table: float = -1.0  # index into formations.FORMATIONS (-1: the lane formula)
+    pass_reach: float = 0.0  # m, > 0: passes only to teammates this near (a lay-off); 0: any
+    pass_min_dist: float = 0.0  # m: passes only to teammates at least this far (a switch)
 
     # rule knobs (KNOBS): off by default, not sampled
     no_passes: float = 0.0  # 1: holders never pass
@@ -97,6 +115,21 @@ BOUNDS: dict[str, tuple[float, float]] = {
 }
 BINARY = ("forward_only", "run_behind", "come_to_ball")
 
+#: Who goes for a loose ball (the ``chase`` convention), by index: ``quickest`` -- the player
+#: quickest to it among those whose rule lets them (agent2d); ``never`` -- only a pass to it (a
+#: striker who stays high); ``always`` -- every loose ball (a presser); ``ball_side`` -- a
+#: candidate like ``quickest`` only while the ball is on its side of the pitch.
+CHASE_RULES = ("quickest", "never", "always", "ball_side")
+
+#: The values :func:`sample_teams` draws ``pass_reach`` from (m; 0: no limit).
+PASS_REACHES = (0.0, 10.0, 20.0)
+#: ... and ``pass_min_dist`` from (m).
+PASS_MIN_DISTS = (0.0, 0.0, 15.0)
+
+#: The conventions: categorical fields and the number of values each takes (``formation_table``
+#: counts the lane formula, -1, and the built-in tables).
+CONVENTIONS = ("chase", "return_pass", "formation_table", "pass_reach", "pass_min_dist")
+
 #: The rule knobs and what each does when on; their defaults (off) are v4's rules.
 KNOBS: dict[str, str] = {
     "no_passes": "1: holders never pass (a pressed holder dribbles or holds the ball)",
@@ -127,97 +160,59 @@ KNOBS: dict[str, str] = {
     ),
 }
 
-#: The seven teammate types of the zoo (styles of play, not the RoboCup teams of the paper).
-STYLES: dict[str, OffenseStyle] = {
-    "sharpshooter": OffenseStyle(
-        shoot_range=28.0,
-        shoot_safety=0.0,
-        pass_safety=2.0,
-        pass_pressure=2.0,
-        prefer_open=0.5,
-        dribble_length=3.0,
-        forward=5.0,
-        width=0.3,
-        support=8.0,
-        off_ball_power=70.0,
-    ),
-    "possession": OffenseStyle(
-        shoot_range=17.0,
-        shoot_safety=1.5,
-        pass_safety=1.0,
-        pass_pressure=7.0,
-        prefer_open=0.9,
-        pass_lead=0.0,
-        pass_arrival=1.5,
-        dribble_length=3.0,
-        forward=0.0,
-        width=0.2,
-        support=6.0,
-    ),
-    "wing_play": OffenseStyle(
-        shoot_range=20.0,
-        shoot_safety=1.0,
-        pass_pressure=4.0,
-        forward_only=1.0,
-        prefer_open=0.3,
-        dribble_length=10.0,
-        dribble_safety=0.5,
-        forward=6.0,
-        width=0.7,
-        support=12.0,
-        off_ball_power=100.0,
-    ),
-    "long_ball": OffenseStyle(
-        shoot_range=22.0,
-        shoot_safety=1.0,
-        pass_safety=0.5,
-        pass_pressure=5.0,
-        forward_only=1.0,
-        prefer_open=0.0,
-        pass_lead=4.0,
-        pass_arrival=1.8,
-        dribble_length=0.0,
-        forward=12.0,
-        width=0.5,
-        run_behind=1.0,
-        off_ball_power=100.0,
-        come_to_ball=0.0,
-    ),
-    "soloist": OffenseStyle(
-        shoot_range=18.0,
-        shoot_safety=1.0,
-        pass_safety=3.0,
-        pass_pressure=0.0,
-        prefer_open=0.5,
-        dribble_length=8.0,
-        dribble_safety=0.0,
-        forward=3.0,
-        width=0.2,
-        support=10.0,
-        off_ball_power=60.0,
-    ),
-    "formation": OffenseStyle(
-        shoot_range=20.0,
-        shoot_safety=1.5,
-        pass_pressure=4.0,
-        prefer_open=0.7,
-        dribble_length=4.0,
-        formation=1.0,
-        off_ball_power=90.0,
-    ),
-    "counter": OffenseStyle(
-        shoot_range=24.0,
-        shoot_safety=0.5,
-        pass_safety=0.5,
-        pass_pressure=1.5,
-        prefer_open=0.4,
-        dribble_length=5.0,
-        forward=10.0,
-        width=0.6,
-        run_behind=1.0,
-        off_ball_power=100.0,
-    ),
-}
+
+@dataclass(frozen=True)
+class TeamStyle:
+    """A team's conventions: one :class:`OffenseStyle` per role (the offense index; role 0 is
+    where the ad hoc agent plays in the env), the last repeating for larger offenses. The
+    scripted teammates play their roles and expect the agent to play role 0's."""
+
+    roles: tuple[OffenseStyle, ...]
+
+    def __post_init__(self) -> None:
+        if not self.roles or not all(isinstance(r, OffenseStyle) for r in self.roles):
+            raise TypeError("TeamStyle.roles must be a non-empty tuple of OffenseStyles")
+
+    def role(self, index: int) -> OffenseStyle:
+        return self.roles[min(index, len(self.roles) - 1)]
+
+    def as_tensor(self, num_roles: int = MAX_ROLES, device="cpu") -> torch.Tensor:  # [R, S]
+        return torch.stack([self.role(i).as_tensor(device) for i in range(num_roles)])
+
+
+def role_table(style: OffenseStyle | TeamStyle, num_roles: int = MAX_ROLES) -> torch.Tensor:
+    """``[R, S]``: a style's row for each role (one style plays every role)."""
+    if isinstance(style, TeamStyle):
+        return style.as_tensor(num_roles)
+    return style.as_tensor()[None].expand(num_roles, -1)
+
+
+def sample_teams(count: int, generator: torch.Generator) -> list[TeamStyle]:
+    """``count`` random teams of the whole space: role 0 and the other roles each a style drawn
+    as :func:`sample_styles` draws them, with conventions drawn uniformly from their choices
+    (the chase rule, the wall pass, the lane formula or a built-in formation table, the pass
+    reach and least distance)."""
+    from envs.hfo.behaviors.offense.formations import FORMATION_NAMES
+
+    choices = {
+        "chase": len(CHASE_RULES),
+        "return_pass": 2,
+        "formation_table": len(FORMATION_NAMES) + 1,
+        "pass_reach": len(PASS_REACHES),
+        "pass_min_dist": len(PASS_MIN_DISTS),
+    }
+    teams = []
+    for _ in range(count):
+        roles = []
+        for style in sample_styles(2, generator):
+            u = torch.rand(len(choices), generator=generator)
+            values = {name: float(int(x * n)) for (name, n), x in zip(choices.items(), u.tolist())}
+            values["formation_table"] -= 1.0  # -1: the lane formula
+            values["pass_reach"] = PASS_REACHES[int(values["pass_reach"])]
+            values["pass_min_dist"] = PASS_MIN_DISTS[int(values["pass_min_dist"])]
+            roles.append(dataclasses.replace(style, **values))
+        teams.append(TeamStyle(tuple(roles)))
+    return teams
 
 
 def sample_styles(count: int, generator: torch.Generator) -> list[OffenseStyle]:
@@ -233,6 +228,16 @@ def sample_styles(count: int, generator: torch.Generator) -> list[OffenseStyle]:
             values[name] = float(x > 0.5) if name in BINARY else low + (high - low) * x
         styles.append(OffenseStyle(**values))
     return styles
+
+
+def per_player(params: torch.Tensor, n_off: int) -> torch.Tensor:
+    """Style rows ``[B, S]`` (one per team) or ``[B, R, S]`` (one per role, R >= ``n_off``) ->
+    ``[B, n_off, S]``, one per offense player."""
+    if params.dim() == 2:
+        return params[:, None].expand(-1, n_off, -1)
+    if params.shape[1] < n_off:
+        raise ValueError(f"{params.shape[1]} role styles for {n_off} attackers")
+    return params[:, :n_off]
 
 
 _COLUMN = {name: i for i, name in enumerate(OffenseStyle.field_names())}

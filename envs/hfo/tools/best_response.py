@@ -1,0 +1,247 @@
+"""The best-response table: every designed response (and the heuristic agent) with every type.
+
+Each response plays ``episodes`` episodes with each teammate type in the env (async mode, the
+types spread over one batch); a cell is the fraction scored with its standard error. What the
+table shows:
+
+* ``own``: each type's designed response against the best other designed response with that
+  type (the margin should be large: knowing the type changes what to do);
+* ``per_type_best - best_single``: what knowing the type is worth to a designed agent (the best
+  response per type, averaged over types, minus the best single response's average).
+
+``python -m envs.hfo.tools.best_response --preset limited --episodes 2000``; with ``--family``
+it plays the rules the designed responses were chosen from.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+
+from envs.hfo.behaviors import STYLES
+from envs.hfo.env import make_env
+from envs.hfo.reference_agents import HeuristicPolicy
+from envs.hfo.responses import (
+    CHASES,
+    DESIGNED_RESPONSES,
+    ON_BALL,
+    DesignedResponse,
+    ResponseRule,
+)
+from envs.hfo.state import Status
+
+__all__ = ["BestResponseTable", "best_response_table", "play_policy", "rule_family"]
+
+Policy = Callable[[TensorDictBase], TensorDictBase]
+
+
+def play_policy(
+    preset: str,
+    make_policy: Callable[[str, int], Policy],
+    teammates: Sequence[str],
+    episodes: int,
+    seed: int = 0,
+    num_envs: int | None = None,
+    device: str = "cpu",
+) -> torch.Tensor:
+    """Goals scored by a policy with each type: ``[len(teammates)]`` counts of ``episodes``
+    episodes each. ``make_policy(feature_set, num_teammates)`` builds the policy."""
+    n_types = len(teammates)
+    num_envs = num_envs or min(episodes * n_types, 128 * n_types)
+    env = make_env(preset, num_envs=num_envs, seed=seed, teammates=list(teammates), mode="async")
+    env.set_teammate_types(torch.arange(num_envs) % n_types)
+    types = torch.arange(num_envs) % n_types
+    policy = make_policy(env.feature_set, env.actions.num_teammates)
+    played = torch.zeros(n_types, dtype=torch.long)
+    goals = torch.zeros(n_types, dtype=torch.long)
+    td = env.reset()
+    while bool((played < episodes).any()):
+        out = env.step(policy(td))["next"]
+        done = out.get("done").reshape(-1).cpu()
+        if bool(done.any()):
+            goal = out.get("status").reshape(-1).cpu() == Status.GOAL
+            for t in range(n_types):
+                ended = done & (types == t)
+                room = int(episodes - played[t])
+                if room <= 0 or not bool(ended.any()):
+                    continue
+                idx = ended.nonzero().squeeze(1)[:room]
+                goals[t] += int(goal[idx].sum())
+                played[t] += idx.numel()
+            td = env.reset(out.set("_reset", out.get("done").clone()))
+        else:
+            td = out
+    return goals
+
+
+@dataclass
+class BestResponseTable:
+    """Goal rates ``[responses, types]`` of ``episodes`` episodes per cell."""
+
+    preset: str
+    responses: list[str]
+    types: list[str]
+    episodes: int
+    goals: torch.Tensor  # [R, T] long
+    seconds: float = 0.0
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def rate(self) -> torch.Tensor:  # [R, T]
+        return self.goals.double() / self.episodes
+
+    @property
+    def stderr(self) -> torch.Tensor:  # [R, T]
+        p = self.rate
+        return (p * (1 - p) / self.episodes).sqrt()
+
+    def margins(self) -> dict[str, float]:
+        """Per type with a designed response: its own response minus the best other designed
+        response (the heuristic is not a designed response)."""
+        designed = [i for i, r in enumerate(self.responses) if r in DESIGNED_RESPONSES]
+        out = {}
+        for t, name in enumerate(self.types):
+            if name not in self.responses:
+                continue
+            own = self.responses.index(name)
+            others = [self.rate[i, t] for i in designed if i != own]
+            out[name] = float(self.rate[own, t] - max(others))
+        return out
+
+    def value_of_knowing(self) -> tuple[float, float]:
+        """(per-type best averaged over types, best single response's average)."""
+        per_type = float(self.rate.amax(dim=0).mean())
+        single = float(self.rate.mean(dim=1).amax())
+        return per_type, single
+
+    def to_markdown(self) -> str:
+        rate, se = self.rate, self.stderr
+        head = "| response | " + " | ".join(self.types) + " | mean |"
+        lines = [head, "|---" * (len(self.types) + 2) + "|"]
+        best = rate.argmax(dim=0)
+        for i, r in enumerate(self.responses):
+            cells = []
+            for t in range(len(self.types)):
+                cell = f"{rate[i, t]:.3f} ± {se[i, t]:.3f}"
+                cells.append(f"**{cell}**" if int(best[t]) == i else cell)
+            lines.append(f"| {r} | " + " | ".join(cells) + f" | {rate[i].mean():.3f} |")
+        per_type, single = self.value_of_knowing()
+        margins = self.margins()
+        lines += [
+            "",
+            "| type | own response minus the best other designed response |",
+            "|---|---|",
+            *(f"| {t} | {m:+.3f} |" for t, m in margins.items()),
+            "",
+            f"Per-type best {per_type:.3f}, best single response {single:.3f}: knowing the type "
+            f"is worth {per_type - single:+.3f}. {self.episodes} episodes per cell, "
+            f"{self.preset} HFO, {self.seconds:.0f} s.",
+        ]
+        return "\n".join(lines) + "\n"
+
+    def to_json(self) -> dict:
+        return {
+            "preset": self.preset,
+            "responses": self.responses,
+            "types": self.types,
+            "episodes": self.episodes,
+            "goals": self.goals.tolist(),
+            "margins": self.margins(),
+            "value_of_knowing": self.value_of_knowing(),
+            "seconds": self.seconds,
+            **self.meta,
+        }
+
+
+def _response_factory(rule: ResponseRule | None) -> Callable[[str, int], Policy]:
+    if rule is None:
+        return lambda features, t: HeuristicPolicy(features, t)
+    return lambda features, t: DesignedResponse(rule, features, t)
+
+
+def rule_family() -> dict[str, ResponseRule]:
+    """The 64 rules designed responses are chosen from: every chase rule x four support moves x
+    every on-ball rule (``give_and_go`` with a 12 m pass reach), shooting within 24 m."""
+    rules = {}
+    for chase, support, on_ball in itertools.product(
+        CHASES, ("stay", "to_goal", "to_teammate", "from_teammate"), ON_BALL
+    ):
+        reach = 12.0 if on_ball == "give_and_go" else 40.0
+        rule = ResponseRule(chase=chase, support=support, on_ball=on_ball, pass_reach=reach)
+        rules[f"{chase}/{support}/{on_ball}"] = rule
+    return rules
+
+
+def best_response_table(
+    preset: str,
+    episodes: int,
+    types: Sequence[str] = tuple(STYLES),
+    responses: Sequence[str] | Mapping[str, ResponseRule | None] | None = None,
+    seed: int = 0,
+    device: str = "cpu",
+    progress: Callable[[str], None] | None = None,
+) -> BestResponseTable:
+    """Play every response with every type (``episodes`` per cell). ``responses``: names of
+    :data:`DESIGNED_RESPONSES` (and ``"heuristic"``), or rules by name (None: the heuristic);
+    default: all designed responses and the heuristic."""
+    if responses is None:
+        responses = [*DESIGNED_RESPONSES, "heuristic"]
+    if not isinstance(responses, Mapping):
+        unknown = [r for r in responses if r != "heuristic" and r not in DESIGNED_RESPONSES]
+        if unknown:
+            raise ValueError(f"unknown responses {unknown}; known: {list(DESIGNED_RESPONSES)}")
+        responses = {r: DESIGNED_RESPONSES.get(r) for r in responses}
+    start = time.perf_counter()
+    rows = []
+    for name, rule in responses.items():
+        rows.append(
+            play_policy(preset, _response_factory(rule), types, episodes, seed, device=device)
+        )
+        if progress is not None:
+            progress(name)
+    return BestResponseTable(
+        preset,
+        list(responses),
+        list(types),
+        episodes,
+        torch.stack(rows),
+        time.perf_counter() - start,
+        {"seed": seed},
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="limited")
+    parser.add_argument("--episodes", type=int, default=2000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--responses", nargs="*")
+    parser.add_argument(
+        "--family", action="store_true", help="play the 64 rules of rule_family() instead"
+    )
+    parser.add_argument("--json", help="also write the table as JSON here")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    responses = rule_family() if args.family else args.responses
+    table = best_response_table(
+        args.preset,
+        args.episodes,
+        responses=responses,
+        seed=args.seed,
+        progress=lambda name: print(f"  {name} done", flush=True),
+    )
+    print(table.to_markdown())
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(table.to_json(), f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""The zoo's measures: the best-response table and the identifiability classifier."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from envs.hfo.responses import DESIGNED_RESPONSES, DesignedResponse
+from envs.hfo.tools.best_response import BestResponseTable, best_response_table, play_policy
+from envs.hfo.tools.identify import Decisions, classify, record_decisions
+
+
+def test_a_table_reads_margins_and_the_value_of_knowing_the_type():
+    goals = torch.tensor([[60, 20], [30, 50], [40, 40]])  # striker, presser responses, heuristic
+    table = BestResponseTable(
+        "limited", ["striker", "presser", "heuristic"], ["striker", "presser"], 100, goals
+    )
+    assert table.margins() == pytest.approx({"striker": 0.30, "presser": 0.30})
+    per_type, single = table.value_of_knowing()
+    assert per_type == pytest.approx(0.55) and single == pytest.approx(0.40)
+    assert "**0.600 ± 0.049**" in table.to_markdown()
+
+
+def test_play_policy_plays_exactly_the_episodes_asked_per_type():
+    rule = DESIGNED_RESPONSES["striker"]
+    goals = play_policy(
+        "limited",
+        lambda f, t: DesignedResponse(rule, f, t),
+        ["striker", "presser"],
+        9,
+        seed=2,
+        num_envs=6,
+    )
+    assert goals.shape == (2,) and bool(((goals >= 0) & (goals <= 9)).all())
+
+
+def test_unknown_responses_are_named():
+    with pytest.raises(ValueError, match="unknown responses"):
+        best_response_table("limited", 1, responses=["nobody"])
+
+
+def test_the_classifier_separates_separable_types():
+    g = torch.Generator().manual_seed(0)
+    centres = torch.tensor([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    types = torch.arange(300) % 3
+    train = Decisions(centres[types] + torch.randn(300, 2, generator=g), types, torch.arange(300))
+    test = Decisions(centres[types] + torch.randn(300, 2, generator=g), types, torch.arange(300))
+    votes, predicted = classify(train, test, 3)
+    assert votes.shape == (300, 3) and float((predicted == types).double().mean()) > 0.98
+
+
+def test_recorded_decisions_belong_to_finished_episodes_of_each_type():
+    d = record_decisions("limited", ["striker", "soloist"], 3, seed=1, num_envs=4)
+    assert d.features.shape[1] == 2 + 6  # ball x, y; one teammate's two offsets and velocity
+    assert set(d.types.tolist()) == {0, 1}
+    per_type = [len(d.episode[d.types == t].unique()) for t in (0, 1)]
+    assert per_type == [3, 3]
