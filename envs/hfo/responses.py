@@ -86,7 +86,8 @@ class ResponseRule:
 #: :func:`~envs.hfo.tools.best_response.rule_family` with that type in limited HFO (250
 #: episodes per rule and type, seed 11: ``python -m envs.hfo.tools.best_response --family
 #: --episodes 250 --seed 11``); the best-response table then plays them on seed 0. The
-#: ``presser`` and the ``playmaker`` have the same best rule; the ``playmaker`` takes its next.
+#: best rules of the ``presser`` and the ``playmaker`` are the same, and so are the ``winger``'s
+#: and the ``soloist``'s: the later type of each pair takes its next best.
 DESIGNED_RESPONSES: dict[str, ResponseRule] = {
     "striker": ResponseRule(chase="always", support="stay", on_ball="shoot_first"),
     "presser": ResponseRule(chase="own_side", support="to_goal", on_ball="feed"),
@@ -98,7 +99,7 @@ DESIGNED_RESPONSES: dict[str, ResponseRule] = {
     "playmaker": ResponseRule(
         chase="nearest", support="to_goal", on_ball="give_and_go", pass_reach=12.0
     ),
-    "soloist": ResponseRule(chase="nearest", support="to_goal", on_ball="feed"),
+    "soloist": ResponseRule(chase="always", support="to_goal", on_ball="feed"),
 }
 
 

@@ -10,7 +10,8 @@ table shows:
   response per type, averaged over types, minus the best single response's average).
 
 ``python -m envs.hfo.tools.best_response --preset limited --episodes 2000``; with ``--family``
-it plays the rules the designed responses were chosen from.
+it plays the rules the designed responses were chosen from, and with ``--role-swap`` the
+all-scripted role-swap table (:func:`role_swap_table`).
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ from dataclasses import dataclass, field
 import torch
 from tensordict import TensorDictBase
 
-from envs.hfo.behaviors import STYLES
+from envs.hfo.behaviors import STYLES, TeamStyle, play_scripted, resolve_teammate
 from envs.hfo.env import make_env
+from envs.hfo.params import HFOConfig
 from envs.hfo.reference_agents import HeuristicPolicy
 from envs.hfo.responses import (
     CHASES,
@@ -37,7 +39,13 @@ from envs.hfo.responses import (
 )
 from envs.hfo.state import Status
 
-__all__ = ["BestResponseTable", "best_response_table", "play_policy", "rule_family"]
+__all__ = [
+    "BestResponseTable",
+    "best_response_table",
+    "play_policy",
+    "role_swap_table",
+    "rule_family",
+]
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
 
@@ -104,13 +112,15 @@ class BestResponseTable:
 
     def margins(self) -> dict[str, float]:
         """Per type with a designed response: its own response minus the best other designed
-        response (the heuristic is not a designed response)."""
-        designed = [i for i, r in enumerate(self.responses) if r in DESIGNED_RESPONSES]
+        response (the heuristic is not a designed response; in a role-swap table the rows are
+        the types' role-0 styles)."""
+        names = [r.removeprefix("role 0 of ") for r in self.responses]
+        designed = [i for i, r in enumerate(names) if r in DESIGNED_RESPONSES]
         out = {}
         for t, name in enumerate(self.types):
-            if name not in self.responses:
+            if name not in names:
                 continue
-            own = self.responses.index(name)
+            own = names.index(name)
             others = [self.rate[i, t] for i in designed if i != own]
             out[name] = float(self.rate[own, t] - max(others))
         return out
@@ -164,6 +174,35 @@ def _response_factory(rule: ResponseRule | None) -> Callable[[str, int], Policy]
     if rule is None:
         return lambda features, t: HeuristicPolicy(features, t)
     return lambda features, t: DesignedResponse(rule, features, t)
+
+
+def role_swap_table(
+    preset: str, episodes: int, types: Sequence[str] = tuple(STYLES), seed: int = 0
+) -> BestResponseTable:
+    """The conventions without the agent's action set: all-scripted teams whose role 0 plays
+    one type's role-0 style (a row) beside another type's teammates (a column), ``episodes``
+    per cell. The diagonal is each type's own team; where it dominates its column, the types'
+    conventions need different partners."""
+    start = time.perf_counter()
+    config = HFOConfig.preset(preset)
+    teams = [resolve_teammate(t) for t in types]
+    if not all(isinstance(t, TeamStyle) for t in teams):
+        raise ValueError("role_swap_table needs TeamStyle types (a style per role)")
+    rows = []
+    for lead in teams:
+        mixed = [TeamStyle((lead.role(0), *mates.roles[1:])) for mates in teams]
+        played = play_scripted(config, mixed, None, episodes * len(types), seed=seed)
+        goal = played.status == Status.GOAL
+        rows.append(torch.stack([goal[played.type_idx == i].sum() for i in range(len(types))]))
+    return BestResponseTable(
+        preset,
+        [f"role 0 of {t}" for t in types],
+        list(types),
+        episodes,
+        torch.stack(rows),
+        time.perf_counter() - start,
+        {"seed": seed, "table": "role_swap"},
+    )
 
 
 def rule_family() -> dict[str, ResponseRule]:
@@ -226,9 +265,19 @@ def main() -> None:
     parser.add_argument(
         "--family", action="store_true", help="play the 64 rules of rule_family() instead"
     )
+    parser.add_argument(
+        "--role-swap", action="store_true", help="the all-scripted role-swap table instead"
+    )
     parser.add_argument("--json", help="also write the table as JSON here")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.role_swap:
+        table = role_swap_table(args.preset, args.episodes, seed=args.seed)
+        print(table.to_markdown())
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(table.to_json(), f, indent=1)
+        return
     responses = rule_family() if args.family else args.responses
     table = best_response_table(
         args.preset,

@@ -144,8 +144,9 @@ def test_sampled_teams_are_seeded_and_draw_conventions():
     assert {r.formation_table for t in a for r in t.roles} >= {-1.0, 0.0}
 
 
-def test_every_built_in_type_has_a_designed_response():
+def test_every_built_in_type_has_a_designed_response_of_its_own():
     assert set(DESIGNED_RESPONSES) == set(STYLES)
+    assert len(set(DESIGNED_RESPONSES.values())) == len(DESIGNED_RESPONSES)
     with pytest.raises(ValueError, match="chase"):
         ResponseRule(chase="sometimes")
 

@@ -55,3 +55,16 @@ def test_recorded_decisions_belong_to_finished_episodes_of_each_type():
     assert set(d.types.tolist()) == {0, 1}
     per_type = [len(d.episode[d.types == t].unique()) for t in (0, 1)]
     assert per_type == [3, 3]
+
+
+def test_the_role_swap_table_puts_each_types_role_0_beside_each_types_teammates():
+    from envs.hfo.tools.best_response import role_swap_table
+
+    table = role_swap_table("limited", 30, types=["striker", "presser"], seed=1)
+    assert table.responses == ["role 0 of striker", "role 0 of presser"]
+    assert table.goals.shape == (2, 2) and bool((table.goals <= 30).all())
+    # a presser's role 0 never chases, and a striker's teammate neither: nobody fetches the ball
+    assert int(table.goals[1, 0]) < int(table.goals[0, 0])
+    assert set(table.margins()) == {"striker", "presser"}
+    with pytest.raises(ValueError, match="TeamStyle"):
+        role_swap_table("limited", 1, types=["envs.hfo.behaviors.examples:KickAndRush"])
