@@ -14,7 +14,7 @@ device = "cpu"     # where every stage simulates, fits and evaluates ("cuda", "c
 [workers]    # plastic_torch.workers.WorkerSettings: local or Ray workers
 [evaluate]   # EvaluateSettings: the paper's protocol (trials, episodes, methods)
 [crossplay]  # CrossPlaySettings: episodes per cell
-[heldout]    # HeldoutSettings: sampled styles
+[heldout]    # HeldoutSettings: sampled teams
 [capacity]   # CapacitySettings: the teammate-model capacity study
 [render] [behaviors] [sanity] [soak] [bench]   # the tools' settings
 ```

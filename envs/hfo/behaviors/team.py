@@ -178,9 +178,19 @@ class ScriptedTeam:
         bool: the agent's kick sends the ball on its way this cycle."""
         return self._act(state, memory, type_idx, icpt, agent)
 
+    def _params(self, type_idx: torch.Tensor) -> torch.Tensor:
+        """``[B, R, S]`` each episode's style rows, kept while ``type_idx`` is unchanged (the
+        same tensor, not written to since): most callers step one type assignment for many
+        cycles."""
+        key = (id(type_idx), type_idx._version, type_idx.shape)
+        if getattr(self, "_params_key", None) != key:
+            self._params_key, self._params_rows = key, self.style_table[type_idx]
+            self._params_ref = type_idx  # keeps the id from being reused while cached
+        return self._params_rows
+
     def _act(self, state, memory, type_idx, icpt, agent):
         offense, memory, agent_released = style_offense(
-            state, memory, self.style_table[type_idx], icpt, self.server, agent
+            state, memory, self._params(type_idx), icpt, self.server, agent
         )
         defense = scripted_defense(state, self.defense, icpt, self.server)
         plan = Plan.cat(offense, defense)

@@ -178,7 +178,7 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert cross["columns"] == ["playmaker", "soloist"] and cross["episodes"][0] == [10, 10]
     cross_table = (results / "crossplay.md").read_text()
     assert f"{cross['fraction'][2][1]:.3f} ± {cross['stderr'][2][1]:.3f}" in cross_table
-    # held-out types: sampled styles, and leave-one-type-out libraries
+    # held-out types: sampled teams, and leave-one-type-out libraries
     proc = _plastic(
         [
             "heldout",
@@ -200,7 +200,7 @@ def test_collect_train_and_load_the_library(tmp_path):
         assert held["meta"]["held_out"] == setting.removeprefix("heldout_")
     sampled = json.loads((results / "heldout_sampled" / "results.json").read_text())
     held_styles = sampled["meta"]["styles"]
-    assert len(held_styles) == 3 and all("shoot_range" in s for s in held_styles)
+    assert len(held_styles) == 3 and all("shoot_range" in s["roles"][0] for s in held_styles)
     loo = PolicyLibrary.load(tmp_path / "runs" / "t__0" / "library_loo")
     assert loo.names == ["playmaker", "soloist"]
     assert [e.info["transitions"] for e in loo.entries.values()] == [

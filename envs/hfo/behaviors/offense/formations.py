@@ -180,25 +180,24 @@ def home_positions(table_idx: torch.Tensor, ball: torch.Tensor, n_roles: int) ->
     long, clamped to a valid table) at the ball's position ``ball`` (``[B, 2]``), interpolated
     bilinearly between the grid points."""
     dev = ball.device
-    if dev not in _STACKED:
-        _STACKED[dev] = torch.stack([FORMATIONS[n] for n in FORMATION_NAMES]).to(dev)
-    tables = _STACKED[dev]  # [F, GX, GY, R, 2]
-    gx, gy = len(GRID_X) - 1, len(GRID_Y) - 1
-    fx = ((ball[:, 0] - GRID_X[0]) / (GRID_X[1] - GRID_X[0])).clamp(0, gx)
-    fy = ((ball[:, 1] - GRID_Y[0]) / (GRID_Y[1] - GRID_Y[0])).clamp(0, gy)
-    i0 = fx.floor().long().clamp(max=gx - 1)
-    j0 = fy.floor().long().clamp(max=gy - 1)
+    if dev not in _STACKED:  # [F * GX * GY * R, 2]: one gather finds every corner
+        _STACKED[dev] = torch.stack([FORMATIONS[n] for n in FORMATION_NAMES]).reshape(-1, 2).to(dev)
+    flat = _STACKED[dev]
+    nx, ny = len(GRID_X), len(GRID_Y)
+    fx = ((ball[:, 0] - GRID_X[0]) / (GRID_X[1] - GRID_X[0])).clamp(0, nx - 1)
+    fy = ((ball[:, 1] - GRID_Y[0]) / (GRID_Y[1] - GRID_Y[0])).clamp(0, ny - 1)
+    i0 = fx.floor().long().clamp(max=nx - 2)
+    j0 = fy.floor().long().clamp(max=ny - 2)
     tx, ty = (fx - i0)[:, None, None], (fy - j0)[:, None, None]  # [B, 1, 1]
     t = table_idx.clamp(0, len(FORMATION_NAMES) - 1)  # [B, n]
     roles = torch.arange(n_roles, device=dev)[None]  # [1, n]
-    i0, j0 = i0[:, None], j0[:, None]
-
-    def corner(i, j):
-        return tables[t, i, j, roles]  # [B, n, 2]
-
+    base = ((t * nx + i0[:, None]) * ny + j0[:, None]) * ROLES + roles  # [B, n]: corner (i0, j0)
+    step_i, step_j = ny * ROLES, ROLES
+    corners = torch.stack((base, base + step_i, base + step_j, base + step_i + step_j), -1)
+    c = flat[corners]  # [B, n, 4, 2]
     return (
-        (1 - tx) * (1 - ty) * corner(i0, j0)
-        + tx * (1 - ty) * corner(i0 + 1, j0)
-        + (1 - tx) * ty * corner(i0, j0 + 1)
-        + tx * ty * corner(i0 + 1, j0 + 1)
+        (1 - tx) * (1 - ty) * c[:, :, 0]
+        + tx * (1 - ty) * c[:, :, 1]
+        + (1 - tx) * ty * c[:, :, 2]
+        + tx * ty * c[:, :, 3]
     )
