@@ -8,7 +8,8 @@ config file. Commands:
 * ``collect`` / ``train`` / ``evaluate`` / ``crossplay`` / ``heldout`` / ``capacity`` /
   ``reproduce`` -- the experiment stages (:mod:`plastic_torch.app.stages`), in
   ``runs/<name>__<seed>/``;
-* ``bench``, ``render``, ``behaviors``, ``sanity``, ``soak`` -- tools over the simulator;
+* ``bench``, ``render``, ``behaviors``, ``responses``, ``identify``, ``sanity``, ``soak`` --
+  tools over the simulator;
 * ``demo`` -- what ``make demo`` runs: ``reproduce`` on ``configs/smoke.toml``, then replays.
 """
 
@@ -78,6 +79,20 @@ FLAGS: dict[str, dict[str, str]] = {
         "--seed": "behaviors.seed",
         "--out": "behaviors.out",
     },
+    "responses": {
+        **_COMMON,
+        "--episodes": "responses.episodes",
+        "--seed": "responses.seed",
+        "--out": "responses.out",
+        "--role-swap": "responses.role_swap",
+    },
+    "identify": {
+        **_COMMON,
+        "--episodes": "identify.episodes",
+        "--seed": "identify.seed",
+        "--out": "identify.out",
+        "--agent": "identify.agent",
+    },
     "sanity": {
         **_COMMON,
         "--episodes": "sanity.episodes",
@@ -105,6 +120,8 @@ _HELP = {
     "bench": "simulator throughput benchmarks (JSON)",
     "render": "PNG of a start state and a replay per teammate type",
     "behaviors": "how each teammate type plays (a table)",
+    "responses": "designed responses x teammate types: the best-response table",
+    "identify": "how well the teammates' movement tells their type",
     "sanity": "scoring rates of random / heuristic agents, Down One",
     "soak": "a long all-scripted run checked for NaN, bounds, memory",
     "demo": "what `make demo` runs",
@@ -176,6 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
 #: train) and keep torch's default, a thread per core.
 SIMULATION = {"collect", "evaluate", "crossplay", "heldout", "bench", "render"} | {
     "behaviors",
+    "responses",
+    "identify",
     "sanity",
     "soak",
 }

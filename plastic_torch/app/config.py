@@ -16,7 +16,7 @@ device = "cpu"     # where every stage simulates, fits and evaluates ("cuda", "c
 [crossplay]  # CrossPlaySettings: episodes per cell
 [heldout]    # HeldoutSettings: sampled teams
 [capacity]   # CapacitySettings: the teammate-model capacity study
-[render] [behaviors] [sanity] [soak] [bench]   # the tools' settings
+[render] [behaviors] [responses] [identify] [sanity] [soak] [bench]   # the tools' settings
 ```
 
 Every table is optional (defaults apply). An unknown table or key, a wrong type or an impossible
@@ -225,6 +225,31 @@ class BehaviorSettings(_ReportSettings):
 
 
 @dataclass(frozen=True)
+class ResponsesSettings(_ReportSettings):
+    """``plastic responses``: the best-response table of the configured teammate types (each
+    designed response and the heuristic with each type, episodes per cell)."""
+
+    role_swap: bool = False
+    """Play the all-scripted role-swap table instead (built-in TeamStyle types only)."""
+
+
+@dataclass(frozen=True)
+class IdentifySettings(_ReportSettings):
+    """``plastic identify``: how well the teammates' movement tells their type (a
+    nearest-neighbour classifier, trained on ``seed``, tested on ``seed + 1``)."""
+
+    episodes: int = 300
+    """Episodes per type, for training and again for testing."""
+    agent: str = "heuristic"
+    """The agent that plays beside the teammates: 'heuristic' or 'random'."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.agent not in ("heuristic", "random"):
+            raise ValueError(f"identify.agent = {self.agent!r}; allowed: 'heuristic', 'random'")
+
+
+@dataclass(frozen=True)
 class SanitySettings(_ReportSettings):
     """``plastic sanity``: scoring rates of reference agents, Down One and scripted teams."""
 
@@ -286,6 +311,8 @@ _TABLES: dict[str, type] = {
     "capacity": CapacitySettings,
     "render": RenderSettings,
     "behaviors": BehaviorSettings,
+    "responses": ResponsesSettings,
+    "identify": IdentifySettings,
     "sanity": SanitySettings,
     "soak": SoakSettings,
     "bench": BenchSettings,
@@ -322,6 +349,8 @@ class ExperimentConfig:
     capacity: CapacitySettings = field(default_factory=CapacitySettings)
     render: RenderSettings = field(default_factory=RenderSettings)
     behaviors: BehaviorSettings = field(default_factory=BehaviorSettings)
+    responses: ResponsesSettings = field(default_factory=ResponsesSettings)
+    identify: IdentifySettings = field(default_factory=IdentifySettings)
     sanity: SanitySettings = field(default_factory=SanitySettings)
     soak: SoakSettings = field(default_factory=SoakSettings)
     bench: BenchSettings = field(default_factory=BenchSettings)

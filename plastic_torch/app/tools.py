@@ -92,6 +92,50 @@ def behaviors(exp: ExperimentConfig) -> Path:
     return out
 
 
+def _report(text: str, data: dict, out: str | None, default: Path) -> Path:
+    """Write a report's markdown (and its JSON beside it) and print it."""
+    import json
+
+    out_path = Path(out) if out else default
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(text)
+    out_path.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
+    print(text)
+    print(f"wrote {out_path} and {out_path.with_suffix('.json').name}")
+    return out_path
+
+
+def responses(exp: ExperimentConfig) -> Path:
+    """The best-response table (or the role-swap table) of the configured teammate types."""
+    from envs.hfo.tools.best_response import best_response_table, role_swap_table
+
+    s, types = exp.responses, tuple(exp.env.teammates)
+    if s.role_swap:
+        table = role_swap_table(exp.preset, s.episodes, types, s.seed, exp.device)
+    else:
+        table = best_response_table(
+            exp.preset,
+            s.episodes,
+            types,
+            seed=s.seed,
+            device=exp.device,
+            progress=lambda r: print(f"  {r} done"),
+        )
+    name = "role_swap" if s.role_swap else "responses"
+    return _report(table.to_markdown(), table.to_json(), s.out, RUNS / name / f"{exp.name}.md")
+
+
+def identify(exp: ExperimentConfig) -> Path:
+    """The identifiability of the configured teammate types."""
+    from envs.hfo.tools.identify import identifiability
+
+    s = exp.identify
+    types = tuple(exp.env.teammates)
+    result = identifiability(exp.preset, s.episodes, types, s.seed, s.agent, exp.device)
+    default = RUNS / "identify" / f"{exp.name}.md"
+    return _report(result.to_markdown(), result.to_json(), s.out, default)
+
+
 def sanity(exp: ExperimentConfig) -> Path:
     from envs.hfo.tools.sanity import scoring_rates
     from plastic_torch.app.reports.sanity import sanity_table
@@ -144,6 +188,8 @@ TOOLS = {
     "bench": bench,
     "render": render,
     "behaviors": behaviors,
+    "responses": responses,
+    "identify": identify,
     "sanity": sanity,
     "soak": soak,
     "demo": demo,

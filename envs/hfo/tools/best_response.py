@@ -63,8 +63,10 @@ def play_policy(
     episodes each. ``make_policy(feature_set, num_teammates)`` builds the policy."""
     n_types = len(teammates)
     num_envs = num_envs or min(episodes * n_types, 128 * n_types)
-    env = make_env(preset, num_envs=num_envs, seed=seed, teammates=list(teammates), mode="async")
-    env.set_teammate_types(torch.arange(num_envs) % n_types)
+    env = make_env(
+        preset, num_envs, device=device, seed=seed, teammates=list(teammates), mode="async"
+    )
+    env.set_teammate_types(torch.arange(num_envs, device=env.device) % n_types)
     types = torch.arange(num_envs) % n_types
     policy = make_policy(env.feature_set, env.actions.num_teammates)
     played = torch.zeros(n_types, dtype=torch.long)
@@ -177,7 +179,11 @@ def _response_factory(rule: ResponseRule | None) -> Callable[[str, int], Policy]
 
 
 def role_swap_table(
-    preset: str, episodes: int, types: Sequence[str] = tuple(STYLES), seed: int = 0
+    preset: str,
+    episodes: int,
+    types: Sequence[str] = tuple(STYLES),
+    seed: int = 0,
+    device: str = "cpu",
 ) -> BestResponseTable:
     """The conventions without the agent's action set: all-scripted teams whose role 0 plays
     one type's role-0 style (a row) beside another type's teammates (a column), ``episodes``
@@ -191,9 +197,10 @@ def role_swap_table(
     rows = []
     for lead in teams:
         mixed = [TeamStyle((lead.role(0), *mates.roles[1:])) for mates in teams]
-        played = play_scripted(config, mixed, None, episodes * len(types), seed=seed)
-        goal = played.status == Status.GOAL
-        rows.append(torch.stack([goal[played.type_idx == i].sum() for i in range(len(types))]))
+        played = play_scripted(config, mixed, None, episodes * len(types), seed=seed, device=device)
+        goal = (played.status == Status.GOAL).cpu()
+        kind = played.type_idx.cpu()
+        rows.append(torch.stack([goal[kind == i].sum() for i in range(len(types))]))
     return BestResponseTable(
         preset,
         [f"role 0 of {t}" for t in types],

@@ -62,17 +62,22 @@ def record_decisions(
     seed: int,
     agent: str = "heuristic",
     num_envs: int | None = None,
+    device: str = "cpu",
 ) -> Decisions:
     """The decisions of the first ``episodes`` finished episodes per type (async env, the types
     spread over the batch)."""
     n_types = len(teammates)
     num_envs = num_envs or min(episodes * n_types, 64 * n_types)
-    env = make_env(preset, num_envs=num_envs, seed=seed, teammates=list(teammates), mode="async")
+    env = make_env(
+        preset, num_envs, device=device, seed=seed, teammates=list(teammates), mode="async"
+    )
     types = torch.arange(num_envs) % n_types
-    env.set_teammate_types(types)
+    env.set_teammate_types(types.to(env.device))
     T = env.actions.num_teammates
     policy = (
-        HeuristicPolicy(env.feature_set, T) if agent == "heuristic" else RandomLegalPolicy(seed)
+        HeuristicPolicy(env.feature_set, T)
+        if agent == "heuristic"
+        else RandomLegalPolicy(seed, env.device)
     )
     episode_id = torch.arange(num_envs)  # each slot's running episode
     next_id = num_envs
@@ -82,12 +87,12 @@ def record_decisions(
     td = env.reset()
     while bool((per_type < episodes).any()):
         out = env.step(policy(td))["next"]
-        rows = out.get("decision").reshape(-1).nonzero().squeeze(1)
+        rows = out.get("decision").reshape(-1).cpu().nonzero().squeeze(1)
         if rows.numel():
-            feats.append(decision_features(out)[rows])
+            feats.append(decision_features(out).cpu()[rows])
             labels.append(types[rows])
             ids.append(episode_id[rows])
-        done = out.get("done").reshape(-1)
+        done = out.get("done").reshape(-1).cpu()
         if bool(done.any()):
             for b in done.nonzero().squeeze(1).tolist():
                 if per_type[types[b]] < episodes:
@@ -159,11 +164,13 @@ def identifiability(
     teammates: Sequence[str] = tuple(STYLES),
     seed: int = 0,
     agent: str = "heuristic",
+    device: str = "cpu",
 ) -> Identifiability:
-    """Train on ``episodes`` episodes per type of seed ``seed``, test on as many of ``seed + 1``."""
+    """Train on ``episodes`` episodes per type of seed ``seed``, test on as many of ``seed + 1``
+    (the env on ``device``; the classifier on the CPU)."""
     n = len(teammates)
-    train = record_decisions(preset, teammates, episodes, seed, agent)
-    test = record_decisions(preset, teammates, episodes, seed + 1, agent)
+    train = record_decisions(preset, teammates, episodes, seed, agent, device=device)
+    test = record_decisions(preset, teammates, episodes, seed + 1, agent, device=device)
     votes, predicted = classify(train, test, n)
     per_decision = float((predicted == test.types).double().mean())
     log_freq = torch.log((votes + SMOOTHING) / (NEIGHBOURS + n * SMOOTHING))

@@ -9,7 +9,7 @@ import json
 import pytest
 import tomllib
 
-from plastic_torch.app.cli import FLAGS, _experiment, build_parser
+from plastic_torch.app.cli import FLAGS, _experiment, build_parser, main
 from plastic_torch.app.config import field_type, load_experiment, to_toml
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import STREAMS, derive_seed
@@ -143,3 +143,20 @@ def test_simulation_commands_take_one_thread_unless_told(monkeypatch):
         assert set_threads("train", None) == torch.get_num_threads()  # left as it is
     finally:
         torch.set_num_threads(before)
+
+
+def test_the_zoo_measures_run_from_the_cli_on_the_configured_types(tmp_path):
+    config = tmp_path / "zoo.toml"
+    config.write_text('[env]\nteammates = ["striker", "presser"]\n')
+    out = tmp_path / "responses.md"
+    main(["responses", "--config", str(config), "--episodes", "4", "--out", str(out)])
+    table = json.loads(out.with_suffix(".json").read_text())
+    assert table["types"] == ["striker", "presser"] and table["episodes"] == 4
+    assert table["responses"][-1] == "heuristic" and len(table["goals"]) == 8
+    out = tmp_path / "identify.md"
+    main(["identify", "--config", str(config), "--episodes", "3", "--out", str(out)])
+    result = json.loads(out.with_suffix(".json").read_text())
+    assert result["types"] == ["striker", "presser"] and result["episodes"] == 6
+    assert 0.0 <= result["per_episode"] <= 1.0
+    with pytest.raises(SystemExit):
+        main(["identify", "--config", str(config), "--agent", "clever"])
