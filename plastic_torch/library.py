@@ -393,7 +393,9 @@ def _rebuild(
 
 def _build_model(spec: dict) -> NearestNeighborModel:
     sizes = (int(spec["num_stored"]), int(spec["state_dim"]), int(spec["teammate_dim"]))
-    return NearestNeighborModel.empty(*sizes, TeammateModelConfig(**spec["config"]))
+    # a spec from before the prediction field predicted by displacement, the only form then
+    config = {"prediction": "displacement", **spec["config"]}
+    return NearestNeighborModel.empty(*sizes, TeammateModelConfig(**config))
 
 
 def _load_entry(root: Path, record: dict, device: torch.device) -> LibraryEntry:

@@ -7,8 +7,12 @@ teammates x that then moved to x':
 
 1. ``nearest``: the stored row n closest to s in Euclidean distance (``torch.cdist``, chunked over
    the store so memory stays at [B, chunk_size] whatever M is);
-2. ``predict``: x_hat = x + (X'[n] - X[n]), the neighbour's displacement applied to the current
-   teammates (angles wrapped to [-180, 180));
+2. ``predict``: by default the paper's form, x_hat = X'[n], the neighbour's stored next state,
+   the model "mapping states s to the teammates' next states s'". How well the neighbour
+   matches is part of the evidence: a query far from every stored state predicts badly.
+   ``prediction = "displacement"``: x_hat = x + (X'[n] - X[n]), the neighbour's move applied to
+   the current teammates (angles wrapped to [-180, 180)). With ``neighbors = k > 1`` either form
+   averages the k nearest rows (angles by their circular mean);
 3. ``likelihood``: ``P = prod_k exp(-0.5 (err_k / sigma_k)^2)``, err = x' - x_hat (angle errors
    wrapped to [-180, 180)), sigma = 4.0 m for distance/position components and 40 deg for
    orientations (the paper's values).
@@ -29,6 +33,7 @@ from torch import Tensor, nn
 
 DISTANCE_SIGMA = 4.0  # metres, the paper's noise model for distance differences
 ANGLE_SIGMA = 40.0  # degrees, the paper's noise model for orientation differences
+PREDICTIONS = ("next_state", "displacement")
 CDIST_MODES = (
     "donot_use_mm_for_euclid_dist",
     "use_mm_for_euclid_dist_if_necessary",
@@ -50,6 +55,11 @@ class TeammateModelConfig:
     """Noise scale of orientation components (degrees)."""
     seed: int = 0
     """Seed of the capacity subsampling."""
+    prediction: str = "next_state"
+    """``next_state``: the neighbour's stored next state (the paper); ``displacement``: the
+    neighbour's move applied to the current teammates."""
+    neighbors: int = 1
+    """k nearest stored states averaged into the prediction (the paper: 1)."""
     compute_mode: str = "donot_use_mm_for_euclid_dist"
     """torch.cdist mode; the default is exact per pair, so any chunk size gives the same result."""
 
@@ -62,6 +72,17 @@ class TeammateModelConfig:
             raise ValueError(
                 f"TeammateModelConfig.capacity must be >= 1 or None, got {self.capacity}"
             )
+        if self.prediction not in PREDICTIONS:
+            raise ValueError(
+                f"TeammateModelConfig.prediction must be one of {PREDICTIONS}, "
+                f"got {self.prediction!r}"
+            )
+        if isinstance(self.neighbors, bool) or not isinstance(self.neighbors, int):
+            raise ValueError(
+                f"TeammateModelConfig.neighbors must be an int, got {self.neighbors!r}"
+            )
+        if self.neighbors < 1:
+            raise ValueError(f"TeammateModelConfig.neighbors must be >= 1, got {self.neighbors}")
         if self.chunk_size < 1:
             raise ValueError(f"TeammateModelConfig.chunk_size must be >= 1, got {self.chunk_size}")
         for name in ("distance_sigma", "angle_sigma"):
@@ -84,6 +105,11 @@ def wrap_degrees(angle: Tensor) -> Tensor:
     """Angles in degrees wrapped to [-180, 180)."""
     wrapped = torch.remainder(angle + 180.0, 360.0) - 180.0
     return torch.where(wrapped >= 180.0, wrapped - 360.0, wrapped)  # guards rounding to 360
+
+
+def wrap_angles(x: Tensor, is_angle: Tensor) -> Tensor:
+    """x [..., K] with the orientation components (is_angle [K]) wrapped to [-180, 180)."""
+    return torch.where(is_angle, wrap_degrees(x), x)
 
 
 def component_difference(a: Tensor, b: Tensor, is_angle: Tensor) -> Tensor:
@@ -253,23 +279,68 @@ class NearestNeighborModel(nn.Module):
             best_idx = torch.where(better, idx + start, best_idx)
         return best_idx, best_dist
 
+    @torch.no_grad()
+    def nearest_k(self, s: Tensor, k: int) -> tuple[Tensor, Tensor]:
+        """The k nearest stored states of each query, nearest first.
+
+        Args:
+            s: query states [B, D]; k: neighbours (at most the store's size).
+
+        Returns:
+            index [B, k] (int64 rows of the store) and Euclidean distance [B, k]. For k = 1 this
+            is :meth:`nearest` (ties to the lowest index); for k > 1 ties at the k-th place
+            are broken by ``torch.topk``.
+        """
+        if k == 1:
+            index, dist = self.nearest(s)
+            return index[:, None], dist[:, None]
+        self._check_query(s)
+        if not 1 <= k <= len(self):
+            raise ValueError(f"neighbors = {k}: the model stores {len(self)} transitions")
+        s = s.to(self.states.device, self.states.dtype)
+        best_dist = s.new_full((s.shape[0], 0), float("inf"))  # [B, <=k]
+        best_idx = torch.zeros(s.shape[0], 0, dtype=torch.int64, device=s.device)
+        step = self.config.chunk_size
+        for start in range(0, len(self), step):
+            d = torch.cdist(
+                s, self.states[start : start + step], compute_mode=self.config.compute_mode
+            )  # [B, C]
+            dist, idx = d.topk(min(k, d.shape[1]), dim=1, largest=False)
+            dist = torch.cat((best_dist, dist), dim=1)
+            idx = torch.cat((best_idx, idx + start), dim=1)
+            best_dist, pick = dist.topk(min(k, dist.shape[1]), dim=1, largest=False)
+            best_idx = idx.gather(1, pick)
+        return best_idx, best_dist
+
     def displacement(self, index: Tensor) -> Tensor:
         """Stored teammate displacements X'[index] - X[index] [B, K] (angles wrapped)."""
         return component_difference(self.after[index], self.before[index], self.is_angle)
 
+    def _mean(self, rows: Tensor) -> Tensor:
+        """[B, k, K] -> [B, K]: the mean over k, circular for the angle components."""
+        if rows.shape[1] == 1:
+            return rows[:, 0]
+        rad = torch.deg2rad(rows)
+        circular = torch.rad2deg(torch.atan2(rad.sin().mean(1), rad.cos().mean(1)))
+        return torch.where(self.is_angle, wrap_degrees(circular), rows.mean(1))
+
     @torch.no_grad()
     def predict(self, s: Tensor, x: Tensor) -> Tensor:
-        """Predicted teammates' next state x + (X'[nn] - X[nn]) [B, K] (angles wrapped).
+        """Predicted teammates' next state [B, K] (angles wrapped): the k nearest neighbours'
+        stored next states X'[nn] (``prediction = "next_state"``) or x + (X'[nn] - X[nn])
+        (``"displacement"``), averaged over the k.
 
         Args:
             s: query states [B, D].
             x: the teammates' current states [B, K].
         """
         self._check_query(s, x)
-        index, _ = self.nearest(s)
+        index, _ = self.nearest_k(s, self.config.neighbors)  # [B, k]
+        if self.config.prediction == "next_state":
+            return wrap_angles(self._mean(self.after[index]), self.is_angle)
         x = x.to(self.states.device, torch.float32)
-        moved = x + self.displacement(index)  # [B, K]
-        return torch.where(self.is_angle, wrap_degrees(moved), moved)
+        moved = x + self._mean(self.displacement(index))  # [B, K]
+        return wrap_angles(moved, self.is_angle)
 
     @torch.no_grad()
     def log_likelihood(self, s: Tensor, x: Tensor, x_next: Tensor) -> Tensor:

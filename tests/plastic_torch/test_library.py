@@ -97,6 +97,19 @@ def test_save_load_round_trip_is_identical(tmp_path):
     assert not (path / "_combined" / "model.pt").exists()
 
 
+def test_a_model_spec_without_a_prediction_field_loads_as_the_displacement_form(tmp_path):
+    lib = make_library()
+    path = lib.save(tmp_path / "lib")
+    spec_file = path / "agent2d" / "model.json"
+    spec = json.loads(spec_file.read_text())
+    assert spec["config"]["prediction"] == "next_state"
+    del spec["config"]["prediction"], spec["config"]["neighbors"]  # as written before them
+    spec_file.write_text(json.dumps(spec))
+    loaded = PolicyLibrary.load(path, device="cpu")
+    assert loaded["agent2d"].model.config.prediction == "displacement"
+    assert loaded["helios"].model.config.prediction == "next_state"
+
+
 def test_load_maps_tensors_to_the_device(tmp_path):
     lib = make_library()
     lib.save(tmp_path / "lib")

@@ -48,9 +48,9 @@ def test_models_that_move_differently_are_told_apart():
     data = {"left": _fake_type(-6.0, 100, gen), "right": _fake_type(6.0, 100, gen)}
     train, test = split_episodes(data["left"], 20)
     assert int(test["episode"].min()) == 80 and int(train["episode"].max()) == 79
-    (record,) = capacity_study(
-        data, [200], TeammateModelConfig(), toy_spec(), test_episodes=20, queries=50
-    )
+    # the teammates start anywhere and move the same way: the displacement form's case
+    config = TeammateModelConfig(prediction="displacement")
+    (record,) = capacity_study(data, [200], config, toy_spec(), test_episodes=20, queries=50)
     assert record["stored"] == 200 and record["position_error_m"] == pytest.approx(0, abs=1e-4)
     assert record["top1"] == 1.0 and record["episode_top1"] == 1.0
     # 4 decisions per episode, the wrong model's P = exp(-0.5 (12/4)^2) ~ 0.011: loss ~1

@@ -62,7 +62,8 @@ def test_likelihood_by_hand_with_an_angle_wrapping_across_180():
     s = torch.tensor([[0.0], [10.0]])
     before = torch.tensor([[0.0, 0.0, 170.0], [0.0, 0.0, 0.0]])
     after = torch.tensor([[1.0, 0.0, -170.0], [-9.0, 9.0, 90.0]])
-    model = NearestNeighborModel(1, IS_ANGLE).fit(s, before, after)
+    config = TeammateModelConfig(prediction="displacement")
+    model = NearestNeighborModel(1, IS_ANGLE, config).fit(s, before, after)
     x = torch.tensor([[10.0, 5.0, 170.0]])
     x_next = torch.tensor([[12.0, 5.0, -175.0]])
     # prediction: (11, 5, 190 -> -170); error: (1, 0, -175 - (-170) = -5 deg)
@@ -88,12 +89,89 @@ def test_likelihood_is_one_for_a_perfect_prediction_and_lies_in_0_1():
 
 
 def test_prediction_is_the_neighbours_displacement():
-    model = random_model()
+    model = random_model(prediction="displacement")
     s, x = queries(), torch.randn(64, 3) * 10
     index, _ = model.nearest(s)
     moved = x + model.after[index] - model.before[index]
     moved[:, 2] = wrap_degrees(moved[:, 2])
     torch.testing.assert_close(model.predict(s, x), moved, atol=1e-4, rtol=0)
+
+
+def paper_store() -> NearestNeighborModel:
+    """Three stored transitions, far apart in state; the paper's form is the default."""
+    s = torch.tensor([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    before = torch.tensor([[0.0, 0.0, 0.0], [5.0, 5.0, 90.0], [-5.0, 0.0, 170.0]])
+    after = torch.tensor([[1.0, 2.0, 10.0], [6.0, 4.0, 80.0], [-4.0, 1.0, -170.0]])
+    return NearestNeighborModel(2, IS_ANGLE).fit(s, before, after)
+
+
+def test_paper_form_compares_the_observed_next_state_with_the_neighbours():
+    model = paper_store()
+    assert model.config.prediction == "next_state" and model.config.neighbors == 1
+    s = torch.tensor([[0.5, -0.5], [9.0, 1.0], [0.0, 9.0]])  # nearest: rows 0, 1, 2
+    x = torch.tensor([[30.0, -20.0, 45.0]]).expand(3, 3)  # where the teammate is now: unused
+    exact = model.after.clone()
+    assert torch.equal(model.likelihood(s, x, exact), torch.ones(3))
+    four_m = exact + torch.tensor([4.0, 0.0, 0.0])  # 4 m off in x: one sigma
+    forty_deg = exact + torch.tensor([0.0, 0.0, 40.0])  # 40 deg off in body angle: one sigma
+    both_y = exact + torch.tensor([0.0, -4.0, -40.0])
+    half = math.exp(-0.5)
+    torch.testing.assert_close(model.likelihood(s, x, four_m), torch.full((3,), half))
+    torch.testing.assert_close(model.likelihood(s, x, forty_deg), torch.full((3,), half))
+    torch.testing.assert_close(model.likelihood(s, x, both_y), torch.full((3,), half * half))
+    # row 2's neighbour turned to -170 deg: an observed 170 deg is 20 deg off, not 340
+    p = model.likelihood(s[2:], x[2:], torch.tensor([[-4.0, 1.0, 170.0]]))
+    assert float(p) == pytest.approx(math.exp(-0.5 * (20 / 40) ** 2), rel=1e-6)
+
+
+def test_paper_form_scores_a_poor_match_lower_than_the_displacement_form():
+    # The teammate sits 20 m from where the stored neighbour's teammate was and moves as it did:
+    # the displacement form predicts it perfectly, the paper's form sees 20 m of error.
+    model = paper_store()
+    s, x = torch.tensor([[0.0, 0.0]]), torch.tensor([[20.0, 0.0, 0.0]])
+    x_next = x + (model.after[0] - model.before[0])
+    displaced = NearestNeighborModel.from_state_dict(
+        model.state_dict(), TeammateModelConfig(prediction="displacement")
+    )
+    assert float(displaced.likelihood(s, x, x_next)) == pytest.approx(1.0)
+    assert float(model.likelihood(s, x, x_next)) == pytest.approx(math.exp(-0.5 * 25.0), rel=1e-5)
+
+
+def test_k_neighbours_average_their_next_states_with_a_circular_mean_for_angles():
+    s = torch.tensor([[0.0], [1.0], [2.0], [50.0]])
+    before = torch.zeros(4, 3)
+    after = torch.tensor(
+        [[0.0, 0.0, 170.0], [2.0, 4.0, -170.0], [4.0, 8.0, 180.0], [99.0, 99.0, 0.0]]
+    )
+    model = NearestNeighborModel(1, IS_ANGLE, TeammateModelConfig(neighbors=3)).fit(
+        s, before, after
+    )
+    index, dist = model.nearest_k(torch.tensor([[0.9]]), 3)
+    assert index.tolist() == [[1, 0, 2]] and dist[0].tolist() == pytest.approx([0.1, 0.9, 1.1])
+    x_hat = model.predict(torch.tensor([[0.9]]), torch.zeros(1, 3))
+    assert x_hat[0, :2].tolist() == pytest.approx([2.0, 4.0])
+    # the mean of 170, -170 and 180 deg is 180 (wrapped: -180), not the arithmetic 60
+    assert abs(float(wrap_degrees(x_hat[0, 2] - 180.0))) < 1e-3
+    displaced = NearestNeighborModel(
+        1, IS_ANGLE, TeammateModelConfig(neighbors=2, prediction="displacement")
+    ).fit(s, before, after)
+    x = torch.tensor([[10.0, 10.0, 0.0]])
+    torch.testing.assert_close(
+        displaced.predict(torch.tensor([[0.4]]), x), torch.tensor([[11.0, 12.0, -180.0]])
+    )
+
+
+def test_nearest_k_matches_a_sort_of_all_distances_across_chunks():
+    model = random_model(chunk_size=37)
+    s = queries()
+    dist = torch.cdist(s, model.states, compute_mode="donot_use_mm_for_euclid_dist")
+    want_dist, want_idx = dist.sort(dim=1)
+    got_idx, got_dist = model.nearest_k(s, 5)
+    assert torch.equal(got_idx, want_idx[:, :5])
+    torch.testing.assert_close(got_dist, want_dist[:, :5])
+    assert torch.equal(model.nearest_k(s, 1)[0][:, 0], model.nearest(s)[0])
+    with pytest.raises(ValueError, match="stores 500"):
+        model.nearest_k(s, 501)
 
 
 def test_wrap_degrees():
@@ -153,5 +231,11 @@ def test_errors_are_clear():
         TeammateModelConfig(capacity=0)
     with pytest.raises(ValueError, match="compute_mode"):
         TeammateModelConfig(compute_mode="fast")
+    with pytest.raises(ValueError, match="prediction must be one of"):
+        TeammateModelConfig(prediction="delta")
+    with pytest.raises(ValueError, match="neighbors must be >= 1"):
+        TeammateModelConfig(neighbors=0)
+    with pytest.raises(ValueError, match="neighbors must be an int"):
+        TeammateModelConfig(neighbors=2.5)
     with pytest.raises(ValueError, match="missing"):
         NearestNeighborModel.from_state_dict({"states": torch.zeros(1, 1)})
