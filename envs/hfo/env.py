@@ -362,11 +362,12 @@ class HFOEnv(EnvBase):
         return reward, played.cycles, played.ended | state.done
 
     def _features_of(
-        self, pos: torch.Tensor, body: torch.Tensor
+        self, pos: torch.Tensor, body: torch.Tensor, ball: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """``(normalized, raw)`` features ``[K, F]`` of players at ``pos`` ``[K, P, 2]``, facing
-        ``body`` ``[K, P]``."""
-        feats = player_features(pos, body, self.config.num_offense, self.feature_set, self.server)
+        ``body`` ``[K, P]``, with the ball at ``ball`` ``[K, 2]``."""
+        n_off = self.config.num_offense
+        feats = player_features(pos, body, n_off, self.feature_set, self.server, ball_pos=ball)
         return feats.normalized, feats.raw
 
     def _observe(

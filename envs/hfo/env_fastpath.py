@@ -55,7 +55,9 @@ class StartPool:
         if self.states is None or self.next + k > self.states.batch_size:
             self.states = self.env.sim.draw_starts(max(self.block, k))
             if self.with_features:
-                self.features = self.env._features_of(self.states.player_pos, self.states.body)
+                self.features = self.env._features_of(
+                    self.states.player_pos, self.states.body, self.states.ball_pos
+                )
             self.next = 0
         rows = slice(self.next, self.next + k)
         self.next += k
@@ -99,7 +101,7 @@ class DirectPaths:
     def features(self, state: WorldState, refresh: torch.Tensor | None) -> Features:
         """The kept features with the rows ``refresh`` (``[B]`` bool; all when None)
         recomputed from ``state``."""
-        fresh = self.env._features_of(state.player_pos, state.body)
+        fresh = self.env._features_of(state.player_pos, state.body, state.ball_pos)
         if refresh is None or self.env._features is None:
             return fresh
         keep = ~refresh[:, None]
@@ -152,11 +154,12 @@ class FastPaths(DirectPaths):
         its action ignored, so its features can wait)."""
         kept = self.env._features
         if refresh is None or kept is None:
-            return self.env._features_of(state.player_pos, state.body)
+            return self.env._features_of(state.player_pos, state.body, state.ball_pos)
         idx = refresh.nonzero().squeeze(1)
         if idx.numel() == 0:
             return kept
-        return _put_rows(kept, idx, self.env._features_of(state.player_pos[idx], state.body[idx]))
+        fresh = self.env._features_of(state.player_pos[idx], state.body[idx], state.ball_pos[idx])
+        return _put_rows(kept, idx, fresh)
 
     def installed(self, restarts: Restarts, old: WorldState) -> Features:
         """The pool's features of the restarts, and ``has_ball`` of the new state by rows."""

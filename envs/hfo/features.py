@@ -8,16 +8,22 @@ agent to teammate i. Open angles come from :mod:`envs.hfo.geometry` (HFO's featu
 
 Two named feature sets (:data:`FEATURE_SETS`):
 
-======== ========== ================================================================ =========
-name     count      per teammate block                                               preset
-======== ========== ================================================================ =========
-"paper"  5 + 3T     goal angle, distance to opponent, pass angle                     limited
-"hfo"    5 + 5T     x, y, goal angle, distance to opponent, pass angle               full
-======== ========== ================================================================ =========
+============= ========== =========================================================== =========
+name          count      per teammate block                                          preset
+============= ========== =========================================================== =========
+"paper"       5 + 3T     goal angle, distance to opponent, pass angle                limited
+"hfo"         5 + 5T     x, y, goal angle, distance to opponent, pass angle          full
+"paper_ball"  7 + 3T     as "paper"; the agent's block adds the ball's x and y
+"hfo_ball"    7 + 5T     as "hfo"; the agent's block adds the ball's x and y
+============= ========== =========================================================== =========
 
 "paper" gives the paper's 8 features in limited HFO (T = 1). The paper's 20 features for full HFO
 (T = 3) are not 5 + 3T; adding each teammate's x and y, as HFO's high-level feature set does,
-gives 5 + 5T = 20 ("hfo"). :data:`PRESET_FEATURE_SETS` maps the HFO presets to these.
+gives 5 + 5T = 20 ("hfo"). :data:`PRESET_FEATURE_SETS` maps the HFO presets to these. The
+``_ball`` variants are not the paper's: neither of its lists says where the ball is, so off the
+ball the agent cannot tell a loose ball from one its teammate holds. (Whether the agent can kick
+is not a feature: the action masks already split on-ball from off-ball decisions, so the Q
+function of an on-ball action is only ever read, and fitted, where the agent can kick.)
 
 Values are noiseless full state (HFO ``--fullstate``), kept raw (metres, degrees) and normalised
 like HFO to [-1, 1] (clamped) over fixed ranges: x over the half field [0, 52.5], y over
@@ -54,8 +60,10 @@ __all__ = [
     "player_features",
 ]
 
-AGENT_FIELDS = ("x", "y", "orientation", "goal_angle", "opponent_dist")
-"""Fields available for the agent itself."""
+PAPER_AGENT_FIELDS = ("x", "y", "orientation", "goal_angle", "opponent_dist")
+"""The agent's own fields in the paper's lists."""
+AGENT_FIELDS = (*PAPER_AGENT_FIELDS, "ball_x", "ball_y")
+"""Fields available for the agent itself (``ball_x``, ``ball_y``: where the ball is)."""
 TEAMMATE_FIELDS = ("x", "y", "orientation", "goal_angle", "opponent_dist", "pass_angle")
 """Fields available per teammate (``pass_angle``: from the agent to that teammate)."""
 
@@ -92,15 +100,27 @@ class FeatureSet:
 FEATURE_SETS: dict[str, FeatureSet] = {
     "paper": FeatureSet(
         "paper",
-        AGENT_FIELDS,
+        PAPER_AGENT_FIELDS,
         ("goal_angle", "opponent_dist", "pass_angle"),
         "the paper's list, 5 + 3T (8 in limited HFO)",
     ),
     "hfo": FeatureSet(
         "hfo",
-        AGENT_FIELDS,
+        PAPER_AGENT_FIELDS,
         ("x", "y", "goal_angle", "opponent_dist", "pass_angle"),
         "the paper's list plus each teammate's x, y (HFO high-level), 5 + 5T (20 in full HFO)",
+    ),
+    "paper_ball": FeatureSet(
+        "paper_ball",
+        AGENT_FIELDS,
+        ("goal_angle", "opponent_dist", "pass_angle"),
+        "not the paper's: \"paper\" plus the ball's x, y, 7 + 3T (10 in limited HFO)",
+    ),
+    "hfo_ball": FeatureSet(
+        "hfo_ball",
+        AGENT_FIELDS,
+        ("x", "y", "goal_angle", "opponent_dist", "pass_angle"),
+        "not the paper's: \"hfo\" plus the ball's x, y, 7 + 5T (22 in full HFO)",
     ),
 }
 
@@ -157,6 +177,8 @@ def _field_ranges(server: ServerParams) -> dict[str, tuple[float, float]]:
     return {
         "x": (0.0, half_len),
         "y": (-half_wid, half_wid),
+        "ball_x": (0.0, half_len),
+        "ball_y": (-half_wid, half_wid),
         "orientation": (-180.0, 180.0),
         "goal_angle": (0.0, 180.0),
         "opponent_dist": (0.0, math.hypot(half_len, server.pitch_width)),
@@ -187,8 +209,18 @@ def normalize(
     return torch.addcmul(offset.to(raw.dtype), raw, scale.to(raw.dtype)).clamp(-1.0, 1.0)
 
 
-#: The per-player quantities :func:`player_features` computes, in the order it stacks them.
-_QUANTITIES = ("x", "y", "orientation", "goal_angle", "opponent_dist", "pass_angle")
+#: The per-player quantities :func:`player_features` computes, in the order it stacks them
+#: (the ball's x and y in every player's slot alike).
+_QUANTITIES = (
+    "x",
+    "y",
+    "orientation",
+    "goal_angle",
+    "opponent_dist",
+    "pass_angle",
+    "ball_x",
+    "ball_y",
+)
 
 
 @functools.lru_cache(maxsize=64)
@@ -223,7 +255,9 @@ def compute_features(
     Returns:
         :class:`Features` with ``F = num_features(feature_set, num_offense - 1)`` columns.
     """
-    return player_features(state.player_pos, state.body, state.num_offense, feature_set, server)
+    return player_features(
+        state.player_pos, state.body, state.num_offense, feature_set, server, state.ball_pos
+    )
 
 
 def player_features(
@@ -232,10 +266,15 @@ def player_features(
     num_offense: int,
     feature_set: str | FeatureSet = "paper",
     server: ServerParams | None = None,
+    ball_pos: torch.Tensor | None = None,
 ) -> Features:
     """:func:`compute_features` from the players' positions ``[B, P, 2]`` and body directions
-    ``[B, P]`` alone (offense first), the only parts of the state the features read."""
+    ``[B, P]`` (offense first), and the ball's position ``[B, 2]`` for the feature sets that
+    read it (the only parts of the state the features read)."""
     spec = get_feature_set(feature_set)
+    wants_ball = any(f.startswith("ball_") for f in spec.agent_fields)
+    if wants_ball and ball_pos is None:
+        raise ValueError(f"feature set {spec.name!r} reads the ball: pass ball_pos")
     server = server or ServerParams()
     num_teammates = num_offense - 1
     # batch-last, [P, B] each (see geometry.open_angles: several times faster on CPU)
@@ -262,7 +301,11 @@ def player_features(
     else:
         opp_dist = torch.full_like(x, _field_ranges(server)["opponent_dist"][1])
     pass_angle = torch.cat((torch.zeros_like(goal[:1]), pass_angle))  # [1 + T, B]
-    values = torch.stack((x, y, body.to(x.dtype), goal, opp_dist, pass_angle))  # _QUANTITIES
+    if wants_ball:
+        ball = ball_pos.t().to(x.dtype)[:, None].expand(-1, x.shape[0], -1)  # [2, 1 + T, B]
+    else:
+        ball = torch.zeros_like(x).expand(2, -1, -1)  # never selected
+    values = torch.stack((x, y, body.to(x.dtype), goal, opp_dist, pass_angle, *ball))
     columns = _layout(spec, num_teammates, server, x.device)[0]
     # [F, B] -> [B, F]: the agent's fields, then teammate-major
     raw = values.flatten(0, 1).index_select(0, columns).t().contiguous()

@@ -15,6 +15,7 @@ from envs.hfo.features import (
     feature_names,
     normalize,
     num_features,
+    player_features,
 )
 from envs.hfo.geometry import BLOCK_RADIUS
 from envs.hfo.params import HFOConfig
@@ -180,8 +181,9 @@ def test_random_starts_stay_in_range(preset, feature_set, count):
 @pytest.mark.parametrize("num_teammates", [0, 1, 3])
 def test_names_match_counts(feature_set, num_teammates):
     names = feature_names(feature_set, num_teammates)
-    per_mate = {"paper": 3, "hfo": 5}[feature_set]
-    assert len(names) == num_features(feature_set, num_teammates) == 5 + per_mate * num_teammates
+    per_mate = {"paper": 3, "hfo": 5, "paper_ball": 3, "hfo_ball": 5}[feature_set]
+    own = 7 if feature_set.endswith("_ball") else 5
+    assert len(names) == num_features(feature_set, num_teammates) == own + per_mate * num_teammates
     assert len(set(names)) == len(names)
     offense = [[10.0 + 5 * i, 0.0] for i in range(num_teammates + 1)]
     state = state_of([*offense, [52.5, 0.0]], num_teammates + 1)
@@ -198,6 +200,22 @@ def test_paper_counts():
         "teammate0_opponent_dist",
         "teammate0_pass_angle",
     ]
+
+
+@pytest.mark.parametrize("base", ["paper", "hfo"])
+def test_ball_variants_add_the_ball_after_the_agents_own_fields(base):
+    # agent (30, 0), teammates (40, 10) and (20, -5); goalie, defender; the ball at (41, 9.5)
+    players = [[30, 0], [40, 10], [20, -5], [52.5, 0], [35, 0]]
+    state = state_of(players, 3, body=[45, -90, 0, 180, 0], ball=(41.0, 9.5))
+    plain, with_ball = compute_features(state, base), compute_features(state, f"{base}_ball")
+    names = feature_names(f"{base}_ball", 2)
+    assert names[5:7] == ["agent_ball_x", "agent_ball_y"]
+    assert with_ball.raw[0, 5:7].tolist() == pytest.approx([41.0, 9.5])
+    assert with_ball.normalized[0, 5:7].tolist() == pytest.approx([41.0 / 26.25 - 1, 9.5 / 34])
+    keep = [i for i in range(len(names)) if i not in (5, 6)]
+    assert torch.equal(with_ball.raw[:, keep], plain.raw)
+    with pytest.raises(ValueError, match="reads the ball: pass ball_pos"):
+        player_features(state.player_pos, state.body, 3, f"{base}_ball")
 
 
 def test_unknown_feature_set_names_the_allowed_ones():
