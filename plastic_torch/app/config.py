@@ -419,6 +419,12 @@ def load_experiment(
         key, a wrong type or an impossible value, named.
     """
     doc = load_toml(path) if path is not None else {}
+    if path is not None and not doc:
+        raise ValueError(
+            f"{path} sets nothing: it would run the paper's budget (100,000 episodes per type) "
+            f"as experiment {Path(path).stem!r}; start from configs/smoke.toml (small) or "
+            "configs/limited.toml (the paper's)"
+        )
     doc = apply_overrides(doc, overrides or [])
     for key, value in (values or {}).items():
         set_path(doc, key, value)

@@ -140,10 +140,12 @@ def test_beliefs_are_drawn_for_fewer_trials_than_four_and_results_replace_whole(
         (["collect", "--set", "collect.num_envs='many'"], "[collect] num_envs = 'many' must be"),
         (["evaluate"], "library"),  # no library in the run folder yet
         (["train"], "progress.json"),  # nothing collected yet
+        (["collect", "--config", "empty.toml"], "empty.toml sets nothing: it would run the paper"),
     ],
 )
 def test_user_errors_are_one_line_and_exit_2(argv, needle, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "empty.toml").write_text("# nothing set\n")
     with pytest.raises(SystemExit) as stop:
         main(argv)
     assert stop.value.code == 2
