@@ -114,8 +114,7 @@ def wrap_angles(x: Tensor, is_angle: Tensor) -> Tensor:
 
 def component_difference(a: Tensor, b: Tensor, is_angle: Tensor) -> Tensor:
     """a - b [..., K], with the orientation components (is_angle [K]) wrapped to [-180, 180)."""
-    diff = a - b
-    return torch.where(is_angle, wrap_degrees(diff), diff)
+    return wrap_angles(a - b, is_angle)
 
 
 def gaussian_log_score(err: Tensor, sigma: Tensor) -> Tensor:

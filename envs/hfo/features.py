@@ -93,6 +93,11 @@ class FeatureSet:
                     f"allowed: {list(allowed)}"
                 )
 
+    @property
+    def reads_ball(self) -> bool:
+        """Whether the agent's block holds the ball's position."""
+        return "ball_x" in self.agent_fields or "ball_y" in self.agent_fields
+
     def num_features(self, num_teammates: int) -> int:
         return len(self.agent_fields) + num_teammates * len(self.teammate_fields)
 
@@ -110,19 +115,21 @@ FEATURE_SETS: dict[str, FeatureSet] = {
         ("x", "y", "goal_angle", "opponent_dist", "pass_angle"),
         "the paper's list plus each teammate's x, y (HFO high-level), 5 + 5T (20 in full HFO)",
     ),
-    "paper_ball": FeatureSet(
-        "paper_ball",
-        AGENT_FIELDS,
-        ("goal_angle", "opponent_dist", "pass_angle"),
-        "not the paper's: \"paper\" plus the ball's x, y, 7 + 3T (10 in limited HFO)",
-    ),
-    "hfo_ball": FeatureSet(
-        "hfo_ball",
-        AGENT_FIELDS,
-        ("x", "y", "goal_angle", "opponent_dist", "pass_angle"),
-        "not the paper's: \"hfo\" plus the ball's x, y, 7 + 5T (22 in full HFO)",
-    ),
 }
+
+
+def _with_ball(base: FeatureSet) -> FeatureSet:
+    """``base`` with the ball's x, y after the agent's own fields (not the paper's)."""
+    return FeatureSet(
+        f"{base.name}_ball",
+        AGENT_FIELDS,
+        base.teammate_fields,
+        f"not the paper's: {base.name!r} plus the ball's x, y "
+        f"({len(AGENT_FIELDS)} + {len(base.teammate_fields)}T)",
+    )
+
+
+FEATURE_SETS.update({f"{n}_ball": _with_ball(FEATURE_SETS[n]) for n in ("paper", "hfo")})
 
 PRESET_FEATURE_SETS: dict[str, str] = {
     "limited": "paper",
@@ -210,7 +217,7 @@ def normalize(
 
 
 #: The per-player quantities :func:`player_features` computes, in the order it stacks them
-#: (the ball's x and y in every player's slot alike).
+#: (the ball's x and y, the same in every player's slot, only for the sets that read it).
 _QUANTITIES = (
     "x",
     "y",
@@ -272,8 +279,7 @@ def player_features(
     ``[B, P]`` (offense first), and the ball's position ``[B, 2]`` for the feature sets that
     read it (the only parts of the state the features read)."""
     spec = get_feature_set(feature_set)
-    wants_ball = any(f.startswith("ball_") for f in spec.agent_fields)
-    if wants_ball and ball_pos is None:
+    if spec.reads_ball and ball_pos is None:
         raise ValueError(f"feature set {spec.name!r} reads the ball: pass ball_pos")
     server = server or ServerParams()
     num_teammates = num_offense - 1
@@ -301,11 +307,10 @@ def player_features(
     else:
         opp_dist = torch.full_like(x, _field_ranges(server)["opponent_dist"][1])
     pass_angle = torch.cat((torch.zeros_like(goal[:1]), pass_angle))  # [1 + T, B]
-    if wants_ball:
-        ball = ball_pos.t().to(x.dtype)[:, None].expand(-1, x.shape[0], -1)  # [2, 1 + T, B]
-    else:
-        ball = torch.zeros_like(x).expand(2, -1, -1)  # never selected
-    values = torch.stack((x, y, body.to(x.dtype), goal, opp_dist, pass_angle, *ball))
+    quantities = [x, y, body.to(x.dtype), goal, opp_dist, pass_angle]  # _QUANTITIES
+    if spec.reads_ball:  # the ball's rows, the same in every player's slot
+        quantities += list(ball_pos.t().to(x.dtype)[:, None].expand(-1, x.shape[0], -1))
+    values = torch.stack(quantities)
     columns = _layout(spec, num_teammates, server, x.device)[0]
     # [F, B] -> [B, F]: the agent's fields, then teammate-major
     raw = values.flatten(0, 1).index_select(0, columns).t().contiguous()
