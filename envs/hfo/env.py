@@ -118,6 +118,11 @@ Version History:
       ``pass_reach`` and ``pass_min_dist``; the v5 zoo stays as ``STYLES_V5``, and with it
       seeded rollouts are those of v5 bit for bit. Same observations, actions and rewards; data
       and libraries of v5 are refused.
+    * v7: a zoo chosen for conflict (issue 20). The seven types are candidates of a search over
+      the space of conventions (:mod:`envs.hfo.tools.zoo_search`) whose best responses differ:
+      ``striker``, ``presser``, ``target_man``, ``dribbler``, ``playmaker``, ``soloist``,
+      ``sharpshooter`` (``wall_pass`` and ``winger`` are gone); a designed response each. Same
+      physics, observations, actions and rewards; data and libraries of v6 are refused.
 """
 
 from __future__ import annotations
@@ -141,7 +146,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v6"
+ENV_VERSION = "v7"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

@@ -82,24 +82,21 @@ class ResponseRule:
                 )
 
 
-#: A designed response for each built-in type, by the type's name: the best of the 64 rules of
-#: :func:`~envs.hfo.tools.best_response.rule_family` with that type in limited HFO (250
-#: episodes per rule and type, seed 11: ``python -m envs.hfo.tools.best_response --family
-#: --episodes 250 --seed 11``); the best-response table then plays them on seed 0. The
-#: best rules of the ``presser`` and the ``playmaker`` are the same, and so are the ``winger``'s
-#: and the ``soloist``'s: the later type of each pair takes its next best.
+#: A designed response for each built-in type, by the type's name: its best rule of the 64 of
+#: :func:`~envs.hfo.tools.best_response.rule_family`, found with the type in the search that
+#: chose the zoo (:mod:`envs.hfo.tools.zoo_search`: 150 episodes per rule and candidate on seed
+#: 11, then 400 on seed 12 for the shortlist); the best-response table plays them on another
+#: seed.
 DESIGNED_RESPONSES: dict[str, ResponseRule] = {
     "striker": ResponseRule(chase="always", support="stay", on_ball="shoot_first"),
-    "presser": ResponseRule(chase="own_side", support="to_goal", on_ball="feed"),
-    "wall_pass": ResponseRule(
-        chase="never", support="to_goal", on_ball="give_and_go", pass_reach=12.0
-    ),
-    "winger": ResponseRule(chase="nearest", support="to_goal", on_ball="feed"),
-    "target_man": ResponseRule(chase="own_side", support="from_teammate", on_ball="shoot_first"),
+    "presser": ResponseRule(chase="never", support="from_teammate", on_ball="feed"),
+    "target_man": ResponseRule(chase="never", support="to_teammate", on_ball="feed"),
+    "dribbler": ResponseRule(chase="nearest", support="to_goal", on_ball="shoot_first"),
     "playmaker": ResponseRule(
-        chase="nearest", support="to_goal", on_ball="give_and_go", pass_reach=12.0
+        chase="always", support="to_goal", on_ball="give_and_go", pass_reach=12.0
     ),
-    "soloist": ResponseRule(chase="always", support="to_goal", on_ball="feed"),
+    "soloist": ResponseRule(chase="always", support="stay", on_ball="feed"),
+    "sharpshooter": ResponseRule(chase="own_side", support="from_teammate", on_ball="shoot_first"),
 }
 
 

@@ -28,7 +28,7 @@ from envs.hfo.skills import Action
 from envs.hfo.tools.behavior_report import STATS, behavior_report, distinct_pairs
 from envs.hfo.tools.kick_outcomes import OUTCOMES
 
-ZOO_KNOBS = {"pass_gain_min"}  # presser and winger: only passes that gain 8 m
+ZOO_KNOBS = {"no_passes"}  # the soloist never passes
 
 
 def test_seven_named_types_within_bounds():
@@ -111,7 +111,7 @@ def test_registered_names_and_module_paths_resolve():
 def test_teammates_pass_to_the_player_in_the_ad_hoc_slot():
     # offense player 0 is where the ad hoc agent plays: scripted teammates must pass to it
     config = HFOConfig.preset("limited")
-    team = ScriptedTeam(config, ["wall_pass"])
+    team = ScriptedTeam(config, ["dribbler"])
     passes_to_slot0 = 0
 
     def count(before, before_memory, after, memory):

@@ -13,6 +13,7 @@ from envs.hfo.behaviors.offense.formations import (
     FORMATIONS,
     GRID_X,
     GRID_Y,
+    formation_index,
     home_positions,
     register_formation,
 )
@@ -36,8 +37,22 @@ def _limited(ball, agent, mate, defender=(40.0, 0.0), goalie=(51.5, 0.0), ball_v
     )
 
 
-def _params(name: str, n_off: int = 2) -> torch.Tensor:
-    return role_table(STYLES[name])[None, :n_off]  # [1, n_off, S]
+def _params(name: str | OffenseStyle | TeamStyle, n_off: int = 2) -> torch.Tensor:
+    style = STYLES[name] if isinstance(name, str) else name
+    return role_table(style)[None, :n_off]  # [1, n_off, S]
+
+
+#: a wall passer (env v6's ``wall_pass`` teammates): comes short, returns every pass
+WALL = OffenseStyle(
+    return_pass=1.0,
+    shoot_range=12.0,
+    shoot_safety=1.5,
+    pass_pressure=7.0,
+    prefer_open=0.9,
+    pass_lead=0.0,
+    dribble_length=3.0,
+    formation_table=formation_index("come_short"),
+)
 
 
 def _chasers(state, name):
@@ -60,12 +75,13 @@ def test_a_presser_chases_even_when_another_attacker_is_nearer():
     assert loose_ball_chasers(state, params, cycles)[0].tolist() == [True, False]
 
 
-def test_a_winger_chases_only_on_its_own_side():
-    # the ball on the right (y < 0): the winger on the left does not go, though it is quickest
+def test_a_ball_side_chaser_chases_only_on_its_own_side():
+    # the ball on the right (y < 0): the sharpshooter on the left does not go, though it is
+    # quickest; role 0 (the quickest rule) goes instead
     right = _limited(ball=(30.0, -12.0), agent=(20.0, -25.0), mate=(31.0, 10.0))
-    assert _chasers(right, "winger") == [True, False]
+    assert _chasers(right, "sharpshooter") == [True, False]
     left = _limited(ball=(30.0, 12.0), agent=(20.0, -25.0), mate=(31.0, 10.0))
-    assert _chasers(left, "winger") == [False, True]
+    assert _chasers(left, "sharpshooter") == [False, True]
 
 
 def test_a_lone_attacker_chases_whatever_its_rule():
@@ -78,38 +94,49 @@ def test_a_lone_attacker_chases_whatever_its_rule():
     assert _chasers(state, "presser") == [True]  # role 0 of a presser team never chases in a pair
 
 
-def test_an_overloading_teammate_comes_to_the_balls_side_and_a_winger_holds_the_far_line():
+def test_a_teammate_who_comes_short_goes_to_the_balls_side_and_a_wide_one_to_the_far_line():
+    winger = OffenseStyle(formation_table=formation_index("wide"))
     for ball_y in (-20.0, 20.0):
         state = _limited(ball=(25.0, ball_y), agent=(20.0, 0.0), mate=(20.0, 0.0))
-        short = positions(state, _params("wall_pass"), SERVER)[0, 1]
+        short = positions(state, _params("target_man"), SERVER)[0, 1]
         assert vec_norm(short - state.ball_pos[0]) < 8.0  # 5-7 m from the ball
         assert short[1] * ball_y > 0  # on the ball's side of the pitch
-        wide = positions(state, _params("winger"), SERVER)[0, 1]
+        wide = positions(state, _params(winger), SERVER)[0, 1]
         assert wide[1] * ball_y < 0 and abs(float(wide[1])) > 25.0  # the far touchline
+
+
+def test_a_soloist_never_passes_and_a_target_man_lays_off_only_within_9_m():
+    # 37.5 m out (beyond every shot), an open teammate 7 m ahead, the defender 11 m off
+    b, p = torch.tensor([0]), torch.tensor([1])
+    near = _limited(ball=(15.0, 0.0), agent=(21.0, -3.0), mate=(15.4, 0.0), defender=(10.0, 10.0))
+    intent, *_ = decide(b, p, near, _params("soloist"), SERVER)
+    assert int(intent[0]) != Intent.PASS
+    intent, _, _, pass_to = decide(b, p, near, _params("target_man"), SERVER)
+    assert int(intent[0]) == Intent.PASS and int(pass_to[0]) == 0
+    # the same teammate 14 m away is beyond the target man's reach
+    far = _limited(ball=(15.0, 0.0), agent=(27.0, -7.0), mate=(15.4, 0.0), defender=(10.0, 10.0))
+    intent, _, _, pass_to = decide(b, p, far, _params("target_man"), SERVER)
+    assert not (int(intent[0]) == Intent.PASS and int(pass_to[0]) == 0)
 
 
 def test_a_wall_passer_returns_the_ball_led_towards_the_goal():
     state = _limited(ball=(30.0, 5.0), agent=(25.0, 0.0), mate=(30.5, 5.0), defender=(20.0, 25.0))
     b, p = torch.tensor([0]), torch.tensor([1])
-    intent, target, speed, pass_to = decide(
-        b, p, state, _params("wall_pass"), SERVER, torch.tensor([0])
-    )
+    intent, target, speed, pass_to = decide(b, p, state, _params(WALL), SERVER, torch.tensor([0]))
     assert int(intent[0]) == Intent.PASS and int(pass_to[0]) == 0
     agent = state.player_pos[0, 0]
     goal = torch.tensor([SERVER.goal_line_x, 0.0])
     expected = agent + RETURN_LEAD * (goal - agent) / vec_norm(goal - agent)
     assert torch.allclose(target[0], expected) and float(speed[0]) > 0
     # without a pass in play it decides by its style (no pass back to player 0 by rule)
-    alone = decide(b, p, state, _params("wall_pass"), SERVER, torch.tensor([-1]))
+    alone = decide(b, p, state, _params(WALL), SERVER, torch.tensor([-1]))
     assert not (int(alone[0][0]) == Intent.PASS and torch.allclose(alone[1][0], expected))
 
 
 def test_the_passer_is_remembered_and_forgotten_when_a_defender_has_the_ball():
     state = _limited(ball=(30.0, 5.0), agent=(25.0, 0.0), mate=(40.0, 15.0), defender=(30.5, 5.0))
     memory = TeamMemory.empty(1, 4).replace(passer=torch.tensor([0]))
-    _, after, _ = style_offense(
-        state, memory, _params("wall_pass"), intercept(state, SERVER), SERVER
-    )
+    _, after, _ = style_offense(state, memory, _params(WALL), intercept(state, SERVER), SERVER)
     assert int(after.passer[0]) == -1
 
 

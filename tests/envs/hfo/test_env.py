@@ -232,7 +232,7 @@ def test_an_oblique_shot_past_the_goalie_goes_in():
 
 
 def test_pass_to_an_unmarked_teammate_15m_away_is_received():
-    env = make_env("limited", num_envs=100, seed=2, teammates="wall_pass")
+    env = make_env("limited", num_envs=100, seed=2, teammates="target_man")
     # agent with the ball at (20, 0), teammate at (35, 0), defenders far away
     place(
         env,

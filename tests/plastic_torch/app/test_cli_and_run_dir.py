@@ -65,7 +65,7 @@ def test_preset_reaches_every_stage_and_names_the_run():
 @pytest.mark.parametrize(
     ("overrides", "needle"),
     [
-        (["env.teammates='wall_pass'"], r"must be a list of names, e.g. \['wall_pass'\]"),
+        (["env.teammates='presser'"], r"must be a list of names, e.g. \['presser'\]"),
         (["collect.episodes='many'"], r"\[collect\]"),
         (["seed='zero'"], "seed = 'zero' must be a int"),
         (["evaluate.trials=0"], r"\[evaluate\] trials = 0: must be an integer >= 1"),

@@ -135,8 +135,8 @@ def test_beliefs_are_drawn_for_fewer_trials_than_four_and_results_replace_whole(
         (["evaluate", "--trials", "0"], "trials = 0: must be an integer >= 1"),
         (["evaluate", "--trials", "-3"], "trials = -3"),
         (["evaluate", "--episodes", "-1"], "episodes = -1"),
-        (["collect", "--set", "env.teammates=['wall_pass', 'my.module:Nope']"], "my.module:Nope"),
-        (["collect", "--set", "env.teammates='wall_pass'"], "must be a list of names"),
+        (["collect", "--set", "env.teammates=['presser', 'my.module:Nope']"], "my.module:Nope"),
+        (["collect", "--set", "env.teammates='presser'"], "must be a list of names"),
         (["collect", "--set", "collect.num_envs='many'"], "[collect] num_envs = 'many' must be"),
         (["evaluate"], "library"),  # no library in the run folder yet
         (["train"], "progress.json"),  # nothing collected yet

@@ -1,40 +1,54 @@
 """The seven built-in teammate types: team conventions, each a :class:`TeamStyle`.
 
-Each type is a bundle of conventions -- who goes for a loose ball, where the roles stand (a
-formation table), how the ball moves (wall passes, feeding the most advanced player, holding it
-up), who finishes -- with a style for role 0, the place the ad hoc agent takes in the env, and
-one for the other roles, the agent's teammates. The teammates play their part and rely on role 0
-to play its own: the agent has to find out which part that is. They are designed to conflict: what
-role 0 must do for one type (chase every loose ball; never chase and wait high; give and go;
-support the ball at close range) fails another. They stand for agent2d-based teams of different
-designs, not for the RoboCup teams of the paper.
+Each type is a bundle of conventions -- who goes for a loose ball, where the players stand (a
+formation table or a lane), how the ball moves (lay-offs within 9 m, switches of 15 m or more,
+no passes at all), who finishes and from how far -- with a style for role 0, the place the ad hoc
+agent takes in the env, and one for the other roles, the agent's teammates. The teammates play
+their part and rely on role 0 to play its own: the agent has to find out which part that is.
 
-=============  ========================================  ==========================================
-type           the teammates (roles 1-3)                 what they expect of role 0 (the agent)
-=============  ========================================  ==========================================
-``striker``    never chase; stay high in front of goal;  win every loose ball and feed them
-               shoot on sight from up to 32 m
-``presser``    chase every loose ball; never shoot from  never chase; wait high on the far side
-               beyond 10 m; pass only to a player 8 m    of the goal and finish
-               nearer the goal
-``wall_pass``  come short, 5 m ahead of the ball;        pass to them and run on for the return
-               return every pass at once, led 5 m
-               goalward; dribble only 3 m
-``winger``     hold the touchlines; chase only on their  take the balls on its own side; be in
-               side; dribble long up the wing; cross     the box for the cross
-               (a pass that gains 8 m)
-``target_man`` stand high and central; never dribble;    feed the target and support it within
-               lay the ball off only within 9 m          9 m
-``playmaker``  drop 10 m behind the ball, central; never get ahead of the ball and finish
-               shoot from beyond 10 m; pass forward to
-               the most advanced player
-``soloist``    run ahead of the ball on its outer side;  stay wide and behind, 15 m or more away
-               dribble at goal; pass only 15 m or more;
-               shoot from 22 m
-=============  ========================================  ==========================================
+The types were **chosen for conflict** (:mod:`envs.hfo.tools.zoo_search`): 120 candidate
+teammate styles drawn from a space of conventions, each played with the 64 rules of the
+designed-response family in the agent's place; the seven kept are the set whose best rules differ
+most -- what role 0 must do with one type (win every ball and hold back; never chase and keep
+away; go to goal and shoot) does clearly worse with the others. Each type's teammates are
+candidate ``CANDIDATES[name]`` of that search, field for field. They stand for agent2d-based
+teams of different designs, not for the RoboCup teams of the paper.
 
-Role 0 plays :data:`ROLE0` (an agent2d-like all-rounder) with its type's complement: the chase
-rule and the formation table's role-0 home position.
+================  ======================================  =========================================
+type              the teammates (roles 1-3)               what role 0 (the agent) does best
+================  ======================================  =========================================
+``striker``       never chase; stay high in front of      win every loose ball, hold back, shoot
+                  goal and beyond the last defender;      first and pass when pressed
+                  shoot within 16 m; dribble 10 m; pass
+                  only forward
+``presser``       chase every loose ball; stand high and  never chase; move away from it; feed it
+                  central as the target; shoot only       when it is nearer the goal
+                  within 10 m; pass only when it beats
+                  every defender by 3 cycles
+``target_man``    come short to the ball; never dribble;  never chase; come to it; feed it
+                  lay the ball off only within 9 m;
+                  shoot from 32 m when safe
+``dribbler``      carry the ball in 10 m dribbles; when   take the balls it is quickest to; go to
+                  pressed pass to the most advanced;      goal and shoot first
+                  shoot only within 10 m; off the ball
+                  15 m ahead of it, central
+``playmaker``     drop 10 m behind the ball, central;     chase every ball; go to goal; give and go
+                  never dribble; only passes of 15 m or
+                  more; chase only on their side
+``soloist``       never pass; never chase; drop deep;     chase every ball, hold back, feed it
+                  dribble 3 m; shoot within 16 m
+``sharpshooter``  shoot from up to 32 m; chase only on    chase on its side, move away from it,
+                  their side; stand high and central;     shoot first
+                  lay the ball off only within 9 m
+================  ======================================  =========================================
+
+Lane fields (``forward``, ``width``, ``support``) do nothing where a formation table sets the
+home positions; they are kept as the search drew them. Role 0 plays :data:`ROLE0` (an
+agent2d-like all-rounder) with the role-0 home position of its type's formation table. Where
+the teammates leave loose balls to role 0 (they never chase, or always do), role 0 also takes
+the chase rule of the type's designed response; where they share loose balls by the quickest
+rule, role 0 keeps it, because a teammate counts role 0 in or out of that rule by role 0's own
+chase rule -- the teammates play with the agent exactly as they did in the search.
 """
 
 from __future__ import annotations
@@ -44,7 +58,7 @@ import dataclasses
 from envs.hfo.behaviors.offense.formations import formation_index
 from envs.hfo.behaviors.offense.style import CHASE_RULES, OffenseStyle, TeamStyle
 
-__all__ = ["STYLES"]
+__all__ = ["CANDIDATES", "STYLES"]
 
 QUICKEST, NEVER, ALWAYS, BALL_SIDE = (float(CHASE_RULES.index(r)) for r in CHASE_RULES)
 
@@ -64,108 +78,134 @@ def _role0(**complement) -> OffenseStyle:
     return dataclasses.replace(ROLE0, **complement)
 
 
+#: Each type's teammates are this candidate of :func:`envs.hfo.tools.zoo_search.candidate`.
+CANDIDATES: dict[str, int] = {
+    "striker": 60,
+    "presser": 70,
+    "target_man": 30,
+    "dribbler": 59,
+    "playmaker": 0,
+    "soloist": 63,
+    "sharpshooter": 23,
+}
+
 #: The seven teammate types of the zoo, by name.
 STYLES: dict[str, TeamStyle] = {
     "striker": _team(
         _role0(chase=ALWAYS, formation_table=formation_index("high_striker")),
         OffenseStyle(
             chase=NEVER,
-            shoot_range=32.0,
+            shoot_range=16.0,
             shoot_safety=0.0,
             pass_safety=3.0,
             pass_pressure=0.0,
-            dribble_length=3.0,
+            forward_only=1.0,
+            prefer_open=0.0,
+            pass_lead=0.0,
+            dribble_length=10.0,
+            dribble_safety=0.0,
+            width=0.1,
+            run_behind=1.0,
+            off_ball_power=70.0,
             formation_table=formation_index("high_striker"),
-            off_ball_power=80.0,
         ),
     ),
     "presser": _team(
-        _role0(chase=NEVER, formation_table=formation_index("press_feed")),
+        _role0(chase=NEVER, formation_table=formation_index("target_man")),
         OffenseStyle(
             chase=ALWAYS,
             shoot_range=10.0,
-            shoot_safety=1.0,
-            pass_safety=0.5,
-            pass_pressure=8.0,
+            pass_safety=3.0,
             prefer_open=0.0,
-            pass_lead=3.0,
-            pass_gain_min=8.0,
-            dribble_length=3.0,
-            formation_table=formation_index("press_feed"),
-            off_ball_power=100.0,
-        ),
-    ),
-    "wall_pass": _team(
-        _role0(formation_table=formation_index("come_short")),
-        OffenseStyle(
-            return_pass=1.0,
-            shoot_range=12.0,
-            shoot_safety=1.5,
-            pass_pressure=7.0,
-            prefer_open=0.9,
             pass_lead=0.0,
             dribble_length=3.0,
-            formation_table=formation_index("come_short"),
-            off_ball_power=90.0,
-        ),
-    ),
-    "winger": _team(
-        _role0(chase=BALL_SIDE, formation_table=formation_index("wide")),
-        OffenseStyle(
-            chase=BALL_SIDE,
-            shoot_range=12.0,
-            shoot_safety=1.0,
-            pass_pressure=3.0,
-            prefer_open=0.0,
-            pass_gain_min=8.0,
-            dribble_length=10.0,
-            dribble_safety=0.5,
-            formation_table=formation_index("wide"),
-            off_ball_power=100.0,
+            dribble_safety=0.0,
+            width=0.9,
+            off_ball_power=70.0,
+            formation_table=formation_index("target_man"),
         ),
     ),
     "target_man": _team(
-        _role0(formation_table=formation_index("target_man")),
+        _role0(formation_table=formation_index("come_short")),
+        OffenseStyle(
+            shoot_range=32.0,
+            shoot_safety=2.0,
+            pass_safety=3.0,
+            pass_pressure=0.0,
+            prefer_open=1.0,
+            pass_lead=3.0,
+            dribble_length=0.0,
+            forward=-5.0,
+            width=0.1,
+            off_ball_power=70.0,
+            formation_table=formation_index("come_short"),
+            pass_reach=9.0,
+        ),
+    ),
+    "dribbler": _team(
+        ROLE0,
         OffenseStyle(
             shoot_range=10.0,
-            shoot_safety=1.0,
-            pass_safety=0.5,
+            shoot_safety=2.0,
+            pass_safety=0.0,
             pass_pressure=8.0,
-            prefer_open=1.0,
-            pass_lead=0.0,
-            dribble_length=0.0,
-            pass_reach=9.0,
-            formation_table=formation_index("target_man"),
+            prefer_open=0.0,
+            pass_lead=3.0,
+            dribble_length=10.0,
+            forward=15.0,
+            width=0.1,
             off_ball_power=70.0,
         ),
     ),
     "playmaker": _team(
         _role0(formation_table=formation_index("drop_deep")),
         OffenseStyle(
+            chase=BALL_SIDE,
             shoot_range=10.0,
-            shoot_safety=1.0,
-            pass_safety=0.5,
+            pass_safety=0.0,
+            prefer_open=0.0,
+            pass_lead=3.0,
+            dribble_length=0.0,
+            dribble_safety=0.0,
+            forward=15.0,
+            width=0.9,
+            off_ball_power=100.0,
+            come_to_ball=0.0,
+            formation_table=formation_index("drop_deep"),
+            pass_min_dist=15.0,
+        ),
+    ),
+    "soloist": _team(
+        _role0(chase=ALWAYS, formation_table=formation_index("drop_deep")),
+        OffenseStyle(
+            chase=NEVER,
+            shoot_range=16.0,
+            shoot_safety=2.0,
             pass_pressure=8.0,
             forward_only=1.0,
             prefer_open=0.0,
             pass_lead=3.0,
             dribble_length=3.0,
+            forward=-5.0,
+            width=0.1,
+            off_ball_power=70.0,
             formation_table=formation_index("drop_deep"),
-            off_ball_power=80.0,
+            no_passes=1.0,
         ),
     ),
-    "soloist": _team(
-        _role0(formation_table=formation_index("solo")),
+    "sharpshooter": _team(
+        _role0(formation_table=formation_index("target_man")),
         OffenseStyle(
-            shoot_range=22.0,
-            shoot_safety=0.5,
-            pass_safety=1.0,
-            pass_pressure=4.0,
-            pass_min_dist=15.0,
-            dribble_length=8.0,
-            dribble_safety=0.0,
-            formation_table=formation_index("solo"),
-            off_ball_power=70.0,
+            chase=BALL_SIDE,
+            shoot_range=32.0,
+            forward_only=1.0,
+            prefer_open=0.0,
+            pass_lead=3.0,
+            dribble_length=3.0,
+            width=0.9,
+            off_ball_power=100.0,
+            formation_table=formation_index("target_man"),
+            pass_reach=9.0,
         ),
     ),
 }

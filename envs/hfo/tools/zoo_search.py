@@ -1,0 +1,209 @@
+"""How the zoo's types were found: candidates from a space of conventions, chosen for conflict.
+
+A candidate is a teammate style drawn from a structured space of conventions and thresholds
+(:func:`candidate`: who chases, how far it shoots from, one pass convention -- none, lay-offs
+within 9 m, switches of 15 m or more, crosses that gain 8 m, no passes, the wall pass -- how it
+dribbles, its formation table or lane, ...). Each candidate plays with every rule of the
+designed-response family (:func:`~envs.hfo.tools.best_response.rule_family`) in the agent's
+place; its **column** is the goal rate of each rule. :func:`conflict_set` then picks ``k``
+candidates whose best rules differ and each do clearly worse with the others: the set whose
+margins (a type's own best rule minus the best of the others' best rules, in its column) are
+largest. This is best-response diversity (BRDiv; Rahman et al., TMLR 2023) over a hand-made
+response family, not over learned policies.
+
+``python -m envs.hfo.tools.zoo_search --candidates 0:120 --episodes 150 --seed 11 --json c.json``
+plays candidates; ``--select c.json [more.json ...]`` prints the best conflict set and a
+shortlist (the candidates of the 30 best sets), to replay on another seed with ``--candidates
+3,9,16,...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import random
+import time
+from collections import Counter
+from collections.abc import Mapping, Sequence
+
+import torch
+
+from envs.hfo.behaviors import TeamStyle, register_teammate
+from envs.hfo.behaviors.offense.formations import FORMATION_NAMES
+from envs.hfo.behaviors.offense.style import OffenseStyle
+from envs.hfo.behaviors.offense.zoo import ROLE0
+from envs.hfo.behaviors.team import TEAMMATES
+from envs.hfo.responses import ResponseRule
+from envs.hfo.tools.best_response import best_response_table, rule_family
+
+__all__ = ["PASS_CONVENTIONS", "candidate", "conflict_set", "play_candidates"]
+
+#: The one pass convention a candidate holds to, and the fields each sets.
+PASS_CONVENTIONS: dict[str, dict[str, float]] = {
+    "none": {},
+    "reach": {"pass_reach": 9.0},
+    "min": {"pass_min_dist": 15.0},
+    "gain": {"pass_gain_min": 8.0},
+    "no_passes": {"no_passes": 1.0},
+    "return": {"return_pass": 1.0},
+}
+CANDIDATE_SEED = 1000  # candidate i is drawn from random.Random(CANDIDATE_SEED + i)
+MARGIN_CAP = 0.12  # a margin beyond this adds nothing to a set's score
+MARGIN_FLOOR = 0.05  # the weakest margin counts again up to this
+
+
+def candidate(index: int) -> tuple[OffenseStyle, str]:
+    """Candidate ``index``: ``(teammate style, its pass convention)``, the same on every
+    machine (Python's ``random.Random(CANDIDATE_SEED + index)``)."""
+    rng = random.Random(CANDIDATE_SEED + index)
+    v: dict[str, float] = {}
+    v["chase"] = float(rng.randrange(4))
+    v["shoot_range"] = rng.choice([10.0, 16.0, 22.0, 32.0])
+    v["shoot_safety"] = rng.choice([0.0, 1.0, 2.0])
+    convention = rng.choice(list(PASS_CONVENTIONS))
+    v.update(PASS_CONVENTIONS[convention])
+    v["pass_safety"] = rng.choice([0.0, 1.0, 3.0])
+    v["pass_pressure"] = rng.choice([0.0, 4.0, 8.0])
+    v["prefer_open"] = rng.choice([0.0, 1.0])
+    v["pass_lead"] = rng.choice([0.0, 3.0])
+    v["dribble_length"] = rng.choice([0.0, 3.0, 10.0])
+    v["dribble_safety"] = rng.choice([0.0, 1.0])
+    v["forward_only"] = rng.choice([0.0, 1.0])
+    v["formation_table"] = float(rng.randrange(len(FORMATION_NAMES) + 1) - 1)
+    v["forward"] = rng.choice([-5.0, 5.0, 15.0])
+    v["width"] = rng.choice([0.1, 0.9])
+    v["run_behind"] = rng.choice([0.0, 1.0])
+    v["off_ball_power"] = rng.choice([70.0, 100.0])
+    v["come_to_ball"] = rng.choice([0.0, 1.0])
+    return OffenseStyle(**v), convention
+
+
+def play_candidates(
+    indices: Sequence[int],
+    episodes: int,
+    seed: int,
+    preset: str = "limited",
+    batch: int = 10,
+    rules: Mapping[str, ResponseRule] | None = None,
+) -> list[dict]:
+    """Every rule (default: the whole family) with each candidate (``episodes`` per cell): a
+    record per candidate with its style, pass convention and column (goal rate by rule)."""
+    family = rule_family() if rules is None else rules
+    records = []
+    for start in range(0, len(indices), batch):
+        names = []
+        for i in indices[start : start + batch]:
+            name = f"candidate{i}"
+            style, convention = candidate(i)
+            if name not in TEAMMATES:
+                register_teammate(name, TeamStyle((ROLE0, style)))
+            names.append(name)
+            records.append({"name": name, "style": dataclasses.asdict(style), "conv": convention})
+        table = best_response_table(preset, episodes, types=names, responses=family, seed=seed)
+        for t in range(len(names)):
+            records[start + t]["col"] = table.rate[:, t].tolist()
+    return records
+
+
+def _set_score(cols: torch.Tensor, best: torch.Tensor, chosen: list[int]) -> tuple[float, list]:
+    rules = [int(best[i]) for i in chosen]
+    if len(set(rules)) < len(rules):
+        return -math.inf, []
+    margins = []
+    for i in chosen:
+        others = max(float(cols[i, best[j]]) for j in chosen if j != i)
+        margins.append(float(cols[i, best[i]]) - others)
+    score = sum(min(m, MARGIN_CAP) for m in margins) + 0.5 * min(min(margins), MARGIN_FLOOR)
+    return score, margins
+
+
+def conflict_set(
+    cols: torch.Tensor, k: int = 7, restarts: int = 400, seed: int = 0
+) -> list[tuple[float, list[int]]]:
+    """``cols`` ``[N, R]`` (candidates x rules) -> the distinct local optima of the set score,
+    best first: ``(score, candidate indices)``. A set's rules are its candidates' best rules
+    and must differ; its score sums the margins (capped at :data:`MARGIN_CAP`) and adds half
+    the weakest (up to :data:`MARGIN_FLOOR`). Local search: swap one member at a time while
+    the score grows, from ``restarts`` random sets."""
+    best = cols.argmax(dim=1)
+    n = cols.shape[0]
+    rng = random.Random(seed)
+    optima: dict[tuple[int, ...], float] = {}
+    for _ in range(restarts):
+        chosen = rng.sample(range(n), k)
+        score, _ = _set_score(cols, best, chosen)
+        improved = True
+        while improved:
+            improved = False
+            for slot in range(k):
+                for c in range(n):
+                    if c in chosen:
+                        continue
+                    trial = [*chosen[:slot], c, *chosen[slot + 1 :]]
+                    s, _ = _set_score(cols, best, trial)
+                    if s > score + 1e-9:
+                        chosen, score, improved = trial, s, True
+        optima[tuple(sorted(chosen))] = score
+    return sorted(((s, list(c)) for c, s in optima.items()), key=lambda sc: -sc[0])
+
+
+def _indices(spec: str) -> list[int]:
+    """``"0:120"`` or ``"3,9,16"`` -> candidate indices."""
+    if ":" in spec:
+        start, stop = spec.split(":")
+        return list(range(int(start), int(stop)))
+    return [int(i) for i in spec.split(",")]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--candidates", help="'start:stop' or 'i,j,k': candidates to play")
+    parser.add_argument("--episodes", type=int, default=150)
+    parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--preset", default="limited")
+    parser.add_argument("--json", help="write the candidates' columns here")
+    parser.add_argument("--select", nargs="+", help="columns files: print the best sets")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    if args.select:
+        records = []
+        for path in args.select:
+            with open(path) as f:
+                records += json.load(f)["results"]
+        rules = list(rule_family())
+        cols = torch.tensor([r["col"] for r in records])
+        optima = conflict_set(cols)
+        score, chosen = optima[0]
+        _, margins = _set_score(cols, cols.argmax(dim=1), chosen)
+        print(f"best set (score {score:.3f}):")
+        for i, m in zip(chosen, margins):
+            best = int(cols[i].argmax())
+            print(
+                f"  {records[i]['name']:14s} {records[i]['conv']:10s} {rules[best]:36s} "
+                f"{float(cols[i, best]):.3f}  margin {m:+.3f}"
+            )
+        shortlist = Counter(i for _, c in optima[:30] for i in c).most_common(20)
+        print(
+            "shortlist:",
+            ",".join(records[i]["name"].removeprefix("candidate") for i, _ in shortlist),
+        )
+        return
+    start = time.perf_counter()
+    records = play_candidates(_indices(args.candidates), args.episodes, args.seed, args.preset)
+    meta = {
+        "rules": list(rule_family()),
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "preset": args.preset,
+        "seconds": time.perf_counter() - start,
+    }
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({**meta, "results": records}, f, indent=1)
+    print(f"{len(records)} candidates in {meta['seconds']:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

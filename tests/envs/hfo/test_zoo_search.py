@@ -1,0 +1,69 @@
+"""The zoo's search: candidates are reproducible points of the convention space, and the
+conflict set is the set whose best rules clash most, on hand-made columns."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from envs.hfo.behaviors import STYLES
+from envs.hfo.behaviors.offense import BOUNDS, OffenseStyle
+from envs.hfo.behaviors.offense.zoo import CANDIDATES
+from envs.hfo.tools.best_response import rule_family
+from envs.hfo.tools.zoo_search import PASS_CONVENTIONS, candidate, conflict_set, play_candidates
+
+
+def test_candidates_are_reproducible_and_within_bounds():
+    assert candidate(7) == candidate(7) and candidate(7) != candidate(8)
+    default = OffenseStyle()
+    for i in range(40):
+        style, convention = candidate(i)
+        for name, (low, high) in BOUNDS.items():
+            assert low <= getattr(style, name) <= high, (i, name)
+        for field, value in PASS_CONVENTIONS[convention].items():
+            assert getattr(style, field) == value
+        others = {f for c in PASS_CONVENTIONS.values() for f in c} - set(
+            PASS_CONVENTIONS[convention]
+        )
+        for field in others:  # one pass convention at a time
+            assert getattr(style, field) == getattr(default, field), (i, field)
+
+
+def test_the_conflict_set_is_the_one_whose_best_rules_clash():
+    # candidates 0-2 each need their own rule (0.5 with it, 0.1 with the others' rules);
+    # candidate 3 is best with rule 0 as well, but only a little, so it cannot join candidate
+    # 0; candidate 4 is good with every rule (no margin)
+    cols = torch.tensor(
+        [
+            [0.5, 0.1, 0.1, 0.0],
+            [0.1, 0.5, 0.1, 0.0],
+            [0.1, 0.1, 0.5, 0.0],
+            [0.30, 0.28, 0.28, 0.0],
+            [0.40, 0.40, 0.39, 0.39],
+        ]
+    )
+    score, chosen = conflict_set(cols, k=3, restarts=50)[0]
+    assert sorted(chosen) == [0, 1, 2]
+    assert score == pytest.approx(3 * 0.12 + 0.5 * 0.05)  # margins 0.4, capped at 0.12
+
+
+def test_a_set_with_a_shared_best_rule_is_never_chosen():
+    cols = torch.tensor([[0.5, 0.1], [0.6, 0.1], [0.1, 0.4]])  # 0 and 1 share rule 0
+    score, chosen = conflict_set(cols, k=2, restarts=20)[0]
+    assert sorted(chosen) in ([0, 2], [1, 2]) and score > 0
+
+
+def test_candidates_play_every_rule_given():
+    rules = dict(list(rule_family().items())[:2])
+    (record,) = play_candidates([3], episodes=2, seed=1, rules=rules)
+    assert record["name"] == "candidate3" and len(record["col"]) == 2
+    assert all(0.0 <= x <= 1.0 for x in record["col"])
+    assert record["style"] == dataclasses.asdict(candidate(3)[0])
+
+
+def test_each_built_in_type_is_its_candidate_field_for_field():
+    assert set(CANDIDATES) == set(STYLES)
+    for name, index in CANDIDATES.items():
+        assert STYLES[name].role(1) == candidate(index)[0], name
