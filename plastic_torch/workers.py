@@ -54,6 +54,10 @@ class WorkerSettings:
     address: str | None = None
     torch_threads: int | None = None
     max_retries: int = 3
+    #: how many chunks evaluation and cross-play split their trials (rows) into, each chunk with
+    #: seeds of its own; None: one per worker. Results depend on the chunks, not on where they
+    #: run: set it to get the same numbers with any number of workers.
+    chunks: int | None = None
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -64,6 +68,13 @@ class WorkerSettings:
             raise ValueError(f"workers.torch_threads = {self.torch_threads}: must be >= 1")
         if self.max_retries < 0:
             raise ValueError(f"workers.max_retries = {self.max_retries}: must be >= 0")
+        if self.chunks is not None and (isinstance(self.chunks, bool) or self.chunks < 1):
+            raise ValueError(f"workers.chunks = {self.chunks}: must be >= 1 (or unset)")
+
+    @property
+    def chunk_count(self) -> int:
+        """The chunks evaluation and cross-play split into: ``chunks``, else one per worker."""
+        return self.num_workers if self.chunks is None else self.chunks
 
     @property
     def threads(self) -> int:

@@ -59,7 +59,7 @@ def _rows(job: dict) -> CrossPlayResult:
 
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     """``[crossplay] episodes`` per cell -> ``crossplay.{json,md,png}`` in the results folder;
-    with W workers the rows run as W chunks."""
+    the rows run as ``[workers] chunks`` chunks (default: one per worker)."""
     spec = task_spec(exp)
     episodes = exp.crossplay.episodes
     if episodes < 1:
@@ -69,7 +69,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         library = load_library(exp, run_dir.library(), spec)
         started = time.perf_counter()
         rows = list(actors(exp, spec, library))
-        slices = chunk_slices(len(rows), exp.workers.num_workers)
+        slices = chunk_slices(len(rows), exp.workers.chunk_count)
         jobs = [
             {"exp": exp, "spec": spec, "library": library, "rows": rows[part], "chunk": c}
             | {"episodes": episodes}

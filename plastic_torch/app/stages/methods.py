@@ -83,12 +83,13 @@ def run_methods(
     cache: PieceCache | None = None,
     key: dict | None = None,
 ) -> list[EvalResult]:
-    """Each of ``methods`` (``down_one`` included) over the same trials ``types`` [N]; with W
-    workers each method's trials run as W chunks (chunk c from seeds of its own; one chunk
-    reproduces the single-process run). Given a ``cache``, each finished chunk is kept with
-    ``key`` (what else the results depend on) and a later call reuses it."""
+    """Each of ``methods`` (``down_one`` included) over the same trials ``types`` [N]; each
+    method's trials run as ``[workers] chunks`` chunks (default: one per worker; chunk c from
+    seeds of its own; one chunk reproduces the single-process run). Given a ``cache``, each
+    finished chunk is kept with ``key`` (what else the results depend on) and a later call
+    reuses it."""
     check_methods(methods)
-    slices = chunk_slices(len(types), exp.workers.num_workers)
+    slices = chunk_slices(len(types), exp.workers.chunk_count)
     jobs = [
         {
             "exp": exp,

@@ -123,6 +123,8 @@ def test_chunk_slices_cover_the_range_in_order():
     assert chunk_slices(10, 3) == [slice(0, 3), slice(3, 7), slice(7, 10)]
     assert chunk_slices(2, 5) == [slice(0, 1), slice(1, 2)]  # never an empty chunk
     assert chunk_slices(7, 1) == [slice(0, 7)]
+    with pytest.raises(ValueError, match=r"workers\.chunks = 0"):
+        WorkerSettings(chunks=0)
 
 
 def _threads_and_pid(x):
@@ -172,3 +174,10 @@ def test_processes_give_the_results_of_the_same_chunks_in_this_process(tmp_path,
         assert (local == procs).all()
     for a, b in zip(runs["local"], runs["processes"], strict=True):
         assert torch.equal(a.scored, b.scored) and a.method == b.method
+    # the chunks, not the workers, decide the results: one worker playing 2 chunks
+    exp = _experiment(tmp_path / "w.toml", "name='local'", "workers.chunks=2")
+    assert (exp.workers.num_workers, exp.workers.chunk_count) == (1, 2)
+    library = load_library(exp, RunDir.for_experiment(exp).library(), task_spec(exp))
+    one = run_methods(exp, task_spec(exp), library, library.names, methods, types, 2)
+    for a, b in zip(runs["local"], one, strict=True):
+        assert torch.equal(a.scored, b.scored)
