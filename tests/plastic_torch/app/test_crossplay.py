@@ -13,7 +13,7 @@ from plastic_torch.app.config import load_experiment
 from plastic_torch.app.task import task_spec
 from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
 
-TYPES = ["soloist", "striker"]
+TYPES = ["presser", "target_man"]
 SPEC = task_spec(load_experiment(None))
 
 
@@ -40,8 +40,9 @@ def test_every_cell_plays_its_episodes_with_its_actor_and_type():
     assert torch.equal(result.episodes, torch.full((2, 2), 60))  # exactly the episodes asked
     assert ((result.goals >= 0) & (result.goals <= 60)).all()
     assert seen == {"random": {0, 1}, "heuristic": {0, 1}}  # each actor met each type
-    # a soloist plays on its own; a striker never goes for a loose ball, which these agents
-    # (random and heuristic) often leave
+    # presser teammates win every loose ball and finish what they are fed; a target man never
+    # dribbles and lays the ball off only within 9 m, which these agents (random and heuristic)
+    # rarely offer (env v7: 0.24 and 0.34 against 0.01 and 0.03 at 1,000 episodes)
     assert result.goals[:, 0].sum() > result.goals[:, 1].sum()
 
 
