@@ -124,7 +124,8 @@ class BestResponseTable:
                 continue
             own = names.index(name)
             others = [self.rate[i, t] for i in designed if i != own]
-            out[name] = float(self.rate[own, t] - max(others))
+            if others:  # a margin needs another designed response in the table
+                out[name] = float(self.rate[own, t] - max(others))
         return out
 
     def value_of_knowing(self) -> tuple[float, float]:

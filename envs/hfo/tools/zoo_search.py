@@ -108,6 +108,8 @@ def play_candidates(
 
 
 def _set_score(cols: torch.Tensor, best: torch.Tensor, chosen: list[int]) -> tuple[float, list]:
+    """``(score, margins)`` of the candidates ``chosen`` (``best`` ``[N]``: each candidate's best
+    rule); -inf when two of them share a best rule."""
     rules = [int(best[i]) for i in chosen]
     if len(set(rules)) < len(rules):
         return -math.inf, []

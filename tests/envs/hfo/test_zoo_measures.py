@@ -19,6 +19,9 @@ def test_a_table_reads_margins_and_the_value_of_knowing_the_type():
     per_type, single = table.value_of_knowing()
     assert per_type == pytest.approx(0.55) and single == pytest.approx(0.40)
     assert "**0.600 ± 0.049**" in table.to_markdown()
+    # one designed response and the heuristic: no other response to hold a margin against
+    alone = BestResponseTable("limited", ["striker", "heuristic"], ["striker"], 100, goals[1:, :1])
+    assert alone.margins() == {} and "knowing the type" in alone.to_markdown()
 
 
 def test_play_policy_plays_exactly_the_episodes_asked_per_type():
