@@ -78,6 +78,7 @@ FLAGS: dict[str, dict[str, str]] = {
         "--episodes": "behaviors.episodes",
         "--seed": "behaviors.seed",
         "--out": "behaviors.out",
+        "--down-one": "behaviors.down_one",
     },
     "responses": {
         **_COMMON,

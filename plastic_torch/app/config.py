@@ -223,6 +223,10 @@ class _ReportSettings:
 class BehaviorSettings(_ReportSettings):
     """``plastic behaviors``: the behaviour report of the teammate zoo."""
 
+    down_one: bool = False
+    """Report the team without role 0, the ad hoc agent's place (Down One: 1v2 / 3v5),
+    instead of the whole team."""
+
 
 @dataclass(frozen=True)
 class ResponsesSettings(_ReportSettings):

@@ -4,6 +4,7 @@ experiment config (``[bench]``, ``[render]``, ...)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -76,15 +77,22 @@ def render(exp: ExperimentConfig) -> Path:
 
 
 def behaviors(exp: ExperimentConfig) -> Path:
-    """The behaviour report of the configured teammate types (``[env] teammates``)."""
+    """The behaviour report of the configured teammate types (``[env] teammates``), or of the
+    team without role 0 (``[behaviors] down_one``)."""
     from envs.hfo.tools.behavior_report import behavior_report
 
     s = exp.behaviors
+    config = exp.hfo_config()
+    if s.down_one:
+        if config.num_offense < 2:
+            raise ValueError("[behaviors] down_one needs at least 2 attackers in [hfo]")
+        config = dataclasses.replace(config, num_offense=config.num_offense - 1)
     report = behavior_report(
-        exp.hfo_config(), s.episodes, tuple(exp.env.teammates), s.seed, exp.device
+        config, s.episodes, tuple(exp.env.teammates), s.seed, exp.device, down_one=s.down_one
     )
     report.preset = exp.name
-    out = Path(s.out) if s.out else RUNS / "behaviors" / f"{exp.name}.md"
+    stem = f"{exp.name}_down_one" if s.down_one else exp.name
+    out = Path(s.out) if s.out else RUNS / "behaviors" / f"{stem}.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(report.to_markdown())
     print(report.to_markdown())

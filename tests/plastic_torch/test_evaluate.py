@@ -24,3 +24,23 @@ def test_fraction_and_standard_error():
     r = EvalResult("x", scored, torch.zeros(4, dtype=torch.long))
     assert r.fraction.tolist() == [0.75, 0.25]
     assert r.stderr[0].item() == pytest.approx(math.sqrt(0.75 * 0.25 / 4))
+
+
+def test_down_one_is_the_teammates_without_the_agents_role():
+    """The evaluation's Down One plays the configured types from role 1 (the agent's
+    teammates), as ``ScriptedTeam(first_role=1)`` does, episode for episode."""
+    from envs.hfo.behaviors import ScriptedTeam, play_scripted
+    from envs.hfo.params import HFOConfig
+    from envs.hfo.state import Status
+    from plastic_torch.app.config import load_experiment
+    from plastic_torch.app.seeds import derive_seed
+    from plastic_torch.app.stages.methods import down_one
+    from plastic_torch.app.task import task_spec
+
+    exp = load_experiment(values={"hfo.preset": "limited", "env.teammates": ["striker", "soloist"]})
+    result = down_one(exp, task_spec(exp), trials=6, episodes=5)
+    config = HFOConfig.preset("limited", num_offense=1)
+    team = ScriptedTeam(config, ["striker", "soloist"], first_role=1)
+    batch = result.true_types.repeat_interleave(5)
+    played = play_scripted(config, team, batch, seed=derive_seed(exp.seed, "eval.down_one"))
+    assert torch.equal(result.scored, (played.status == Status.GOAL).reshape(6, 5))

@@ -102,6 +102,7 @@ def play_scripted(
     device: torch.device | str = "cpu",
     defense: str | DefenseStyle | None = None,
     observer: CycleObserver | None = None,
+    first_role: int = 0,
 ) -> PlayedEpisodes:
     """Play all-scripted episodes, one batch, each to its end (no restarts).
 
@@ -113,17 +114,23 @@ def play_scripted(
         batch_size: B, needed when ``type_idx`` is an int or None.
         seed, device: the simulator's.
         defense: the defense, when ``teammates`` is not a team (default: by team size).
+        first_role: when ``teammates`` is not a team, the role offense player 0 plays: 1 plays
+            the team without role 0, the ad hoc agent's place (Down One; see
+            :class:`ScriptedTeam`).
         observer: called after every cycle (see :data:`CycleObserver`).
 
     Returns:
         The final states, memory and types (:class:`PlayedEpisodes`).
     """
     if isinstance(teammates, ScriptedTeam):
-        if defense is not None:
-            raise ValueError("defense is the team's: give it to ScriptedTeam, not play_scripted")
+        if defense is not None or first_role != 0:
+            raise ValueError(
+                "defense and first_role are the team's: give them to ScriptedTeam, not "
+                "play_scripted"
+            )
         team = teammates
     else:
-        team = ScriptedTeam(config, teammates, defense, device)
+        team = ScriptedTeam(config, teammates, defense, device, first_role)
     tensor = isinstance(type_idx, torch.Tensor)
     if tensor and batch_size is not None and type_idx.shape != (batch_size,):
         raise ValueError(f"type_idx must be [{batch_size}], got {tuple(type_idx.shape)}")

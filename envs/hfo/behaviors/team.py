@@ -30,7 +30,14 @@ import torch
 
 from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle, scripted_defense
 from envs.hfo.behaviors.memory import TeamMemory
-from envs.hfo.behaviors.offense import STYLES, OffenseStyle, TeamStyle, role_table, style_offense
+from envs.hfo.behaviors.offense import (
+    MAX_ROLES,
+    STYLES,
+    OffenseStyle,
+    TeamStyle,
+    role_table,
+    style_offense,
+)
 from envs.hfo.params import HFOConfig, ServerParams
 from envs.hfo.skills import Action, AgentPlan, Intercept, Plan, intercept
 from envs.hfo.state import Commands, WorldState
@@ -125,6 +132,10 @@ class ScriptedTeam:
         teammates: the teammate types (episodes choose among them by index).
         defense: a :data:`DEFENSES` name or a :class:`DefenseStyle` (default: by team size).
         device: where the style table lives.
+        first_role: the role offense player 0 plays: 0 (the whole team, or the teammates with
+            the ad hoc agent in role 0), or 1 for the team without role 0, the ad hoc agent's
+            place (Down One: its players play roles 1, 2, ...). A custom
+            :class:`OffenseBehavior` plays its players as it chooses.
     """
 
     def __init__(
@@ -133,9 +144,18 @@ class ScriptedTeam:
         teammates: Sequence[TeammateSpec] = tuple(STYLES),
         defense: str | DefenseStyle | None = None,
         device: torch.device | str = "cpu",
+        first_role: int = 0,
     ) -> None:
         if len(teammates) == 0:
             raise ValueError("ScriptedTeam needs at least one teammate type")
+        if first_role not in (0, 1):
+            raise ValueError(f"first_role must be 0 or 1, got {first_role!r}")
+        if config.num_offense + first_role > MAX_ROLES:
+            raise ValueError(
+                f"{config.num_offense} attackers from role {first_role}: the styles hold "
+                f"{MAX_ROLES} roles"
+            )
+        self.first_role = first_role
         self.config = config
         self.server = config.server
         self.types = [resolve_teammate(t) for t in teammates]
@@ -154,7 +174,8 @@ class ScriptedTeam:
             role_table(t if isinstance(t, (OffenseStyle, TeamStyle)) else OffenseStyle())
             for t in self.types
         ]
-        self.style_table = torch.stack(rows).to(self.device)  # [T, R, S], a row per role
+        # [T, R - first_role, S]: each type's row for each player's role
+        self.style_table = torch.stack(rows)[:, first_role:].to(self.device)
         self.custom = {i: t for i, t in enumerate(self.types) if isinstance(t, OffenseBehavior)}
 
     def act(
@@ -176,6 +197,8 @@ class ScriptedTeam:
         """Commands for all players when an outside agent plays offense player 0 by ``agent``
         (its plan, made from ``icpt``, this state's :func:`intercept`); also returns ``[B]``
         bool: the agent's kick sends the ball on its way this cycle."""
+        if self.first_role != 0:
+            raise ValueError("the ad hoc agent plays role 0: this team was built without it")
         return self._act(state, memory, type_idx, icpt, agent)
 
     def _params(self, type_idx: torch.Tensor) -> torch.Tensor:
@@ -190,7 +213,7 @@ class ScriptedTeam:
 
     def _act(self, state, memory, type_idx, icpt, agent):
         offense, memory, agent_released = style_offense(
-            state, memory, self._params(type_idx), icpt, self.server, agent
+            state, memory, self._params(type_idx), icpt, self.server, agent, self.first_role
         )
         defense = scripted_defense(state, self.defense, icpt, self.server)
         plan = Plan.cat(offense, defense)

@@ -151,10 +151,13 @@ def behavior_report(
     seed: int = 0,
     device: str = "cpu",
     chunk: int = 4096,
+    down_one: bool = False,
 ) -> BehaviorReport:
-    """Play ``episodes`` episodes of every type (all types share each batch) and summarise."""
+    """Play ``episodes`` episodes of every type (all types share each batch) and summarise.
+    With ``down_one`` the ``config.num_offense`` attackers play roles 1, 2, ...: the team
+    without role 0, the ad hoc agent's place (Down One)."""
     config = HFOConfig.preset(preset) if isinstance(preset, str) else preset
-    team = ScriptedTeam(config, teammates, device=device)
+    team = ScriptedTeam(config, teammates, device=device, first_role=int(down_one))
     n_types = len(team.types)
     per_type: list[dict[str, list[torch.Tensor]]] = [{s: [] for s in STATS} for _ in range(n_types)]
     kicks: list[dict[tuple[str, str], list[torch.Tensor]]] = [{} for _ in range(n_types)]

@@ -5,7 +5,8 @@ evenly) for
 
 * ``random`` -- the ad hoc agent takes uniformly random legal high-level actions;
 * ``heuristic`` -- the hand-written :class:`~envs.hfo.reference_agents.HeuristicPolicy`;
-* ``down_one`` -- the team without the ad hoc agent (1v2 / 3v5), all scripted;
+* ``down_one`` -- the team without the ad hoc agent (1v2 / 3v5), all scripted: its players
+  play roles 1, 2, ..., the agent's teammates;
 * ``scripted_team`` -- a full team of scripted players of one type (2v2 / 4v5), no ad hoc agent;
 
 and returns the scoring rate (with its standard error), the end-status mix and the decisions per
@@ -62,8 +63,10 @@ def _play_agent(preset: str, policy_name: str, episodes: int, seed: int, device:
     return _summary(status.cpu(), decisions / episodes)
 
 
-def _play_scripted(config: HFOConfig, episodes: int, seed: int, device: str):
-    played = play_scripted(config, tuple(STYLES), None, episodes, seed=seed, device=device)
+def _play_scripted(config: HFOConfig, episodes: int, seed: int, device: str, first_role: int = 0):
+    played = play_scripted(
+        config, tuple(STYLES), None, episodes, seed=seed, device=device, first_role=first_role
+    )
     return _summary(played.status.cpu())
 
 
@@ -76,7 +79,11 @@ def scoring_rates(
         "random": _play_agent(preset, "random", episodes, seed, device),
         "heuristic": _play_agent(preset, "heuristic", episodes, seed, device),
         "down_one": _play_scripted(
-            HFOConfig.preset(preset, num_offense=config.num_offense - 1), episodes, seed, device
+            HFOConfig.preset(preset, num_offense=config.num_offense - 1),
+            episodes,
+            seed,
+            device,
+            first_role=1,
         )
         if config.num_offense > 1
         else {},

@@ -36,14 +36,17 @@ def check_methods(methods) -> None:
 
 
 def down_one(exp: ExperimentConfig, spec: TaskSpec, trials: int, episodes: int) -> EvalResult:
-    """The team without the ad hoc agent, all scripted: ``[trials, episodes]`` scored."""
+    """The team without the ad hoc agent, all scripted: its players play roles 1, 2, ... (the
+    agent's teammates; role 0 is the agent's place). ``[trials, episodes]`` scored."""
     base = exp.hfo_config()
     config = HFOConfig.from_dict({**exp.hfo, "num_offense": base.num_offense - 1}, where="hfo")
     seed = derive_seed(exp.seed, "eval.down_one")
     generator = torch.Generator().manual_seed(seed)
     types = torch.randint(0, len(exp.env.teammates), (trials,), generator=generator)
     batch = types.repeat_interleave(episodes).to(exp.device)
-    played = play_scripted(config, list(exp.env.teammates), batch, seed=seed, device=exp.device)
+    played = play_scripted(
+        config, list(exp.env.teammates), batch, seed=seed, device=exp.device, first_role=1
+    )
     scored = (played.status == spec.goal_status).reshape(trials, episodes)
     return EvalResult("down_one", scored.cpu(), types)
 

@@ -215,13 +215,20 @@ def test_full_hfo_passes_reach_their_receivers():
     assert t.kick_fraction[("pass", "out_of_bounds")][0] < 0.05
 
 
-@pytest.mark.parametrize(("preset", "num_offense"), [("limited", 1), ("full", 3)])
-def test_down_one_teams_run_and_sometimes_score(preset, num_offense):
-    config = HFOConfig.preset(preset, num_offense=num_offense)
-    played = play_scripted(config, ScriptedTeam(config), torch.arange(700) % 7, seed=0)
-    assert bool(played.state.done.all())
-    rate = played.scored.float().mean().item()
-    assert 0.002 < rate < 0.6  # limited 1v2 scores rarely (about 1 %), full 3v5 about 30 %
+@pytest.mark.parametrize("preset", ["limited", "full"])
+def test_down_one_scores_below_the_whole_team(preset):
+    """Down One (the teammates without role 0, the agent's place) against the whole team of
+    the same types: the paper's Down One is below every team with the agent. Env v7, seed 0,
+    means over the types: limited 1v2 0.14 (500 episodes per type) against 2v2 0.37 (2,000);
+    full 3v5 0.16 against 4v5 0.27 (1,000)."""
+    base = HFOConfig.preset(preset)
+    down = HFOConfig.preset(preset, num_offense=base.num_offense - 1)
+    types = torch.arange(1400) % 7  # 200 per type
+    whole = play_scripted(base, ScriptedTeam(base), types, seed=0)
+    without = play_scripted(down, ScriptedTeam(down, first_role=1), types, seed=0)
+    assert bool(without.state.done.all())
+    rate, down_rate = whole.scored.float().mean().item(), without.scored.float().mean().item()
+    assert 0.05 < down_rate < rate - 0.05  # about 0.013 standard error each
 
 
 @pytest.fixture(scope="module")

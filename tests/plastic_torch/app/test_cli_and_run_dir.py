@@ -160,3 +160,15 @@ def test_the_zoo_measures_run_from_the_cli_on_the_configured_types(tmp_path):
     assert 0.0 <= result["per_episode"] <= 1.0
     with pytest.raises(SystemExit):
         main(["identify", "--config", str(config), "--agent", "clever"])
+    # the behaviour report of the team, and of the team without role 0 (Down One: a lone
+    # attacker, who has nobody to pass to)
+    for flags in ([], ["--down-one"]):
+        out = tmp_path / f"behaviors{len(flags)}.md"
+        main(["behaviors", "--config", str(config), "--episodes", "3", "--out", str(out), *flags])
+        row = next(line for line in out.read_text().splitlines() if line.startswith("| striker |"))
+        passes = row.split("|")[6]  # the passes column
+        assert passes.startswith(" 0.000 ± 0.000") or not flags
+    lone = tmp_path / "lone.toml"
+    lone.write_text('[hfo]\nnum_offense = 1\n[env]\nteammates = ["striker"]\n')
+    with pytest.raises(SystemExit):
+        main(["behaviors", "--config", str(lone), "--down-one", "--episodes", "3"])

@@ -175,10 +175,12 @@ def formation_index(name: str) -> float:
     return float(FORMATION_NAMES.index(name))
 
 
-def home_positions(table_idx: torch.Tensor, ball: torch.Tensor, n_roles: int) -> torch.Tensor:
-    """``[B, n_roles, 2]`` each role's home position: table ``table_idx`` (``[B, n_roles]``
-    long, clamped to a valid table) at the ball's position ``ball`` (``[B, 2]``), interpolated
-    bilinearly between the grid points."""
+def home_positions(
+    table_idx: torch.Tensor, ball: torch.Tensor, n_roles: int, first_role: int = 0
+) -> torch.Tensor:
+    """``[B, n_roles, 2]`` the home positions of roles ``first_role .. first_role + n_roles -
+    1``: table ``table_idx`` (``[B, n_roles]`` long, clamped to a valid table) at the ball's
+    position ``ball`` (``[B, 2]``), interpolated bilinearly between the grid points."""
     dev = ball.device
     if dev not in _STACKED:  # [F * GX * GY * R, 2]: one gather finds every corner
         _STACKED[dev] = torch.stack([FORMATIONS[n] for n in FORMATION_NAMES]).reshape(-1, 2).to(dev)
@@ -190,7 +192,9 @@ def home_positions(table_idx: torch.Tensor, ball: torch.Tensor, n_roles: int) ->
     j0 = fy.floor().long().clamp(max=ny - 2)
     tx, ty = (fx - i0)[:, None, None], (fy - j0)[:, None, None]  # [B, 1, 1]
     t = table_idx.clamp(0, len(FORMATION_NAMES) - 1)  # [B, n]
-    roles = torch.arange(n_roles, device=dev)[None]  # [1, n]
+    if first_role + n_roles > ROLES:
+        raise ValueError(f"roles {first_role}..{first_role + n_roles - 1}: the tables hold {ROLES}")
+    roles = torch.arange(first_role, first_role + n_roles, device=dev)[None]  # [1, n]
     base = ((t * nx + i0[:, None]) * ny + j0[:, None]) * ROLES + roles  # [B, n]: corner (i0, j0)
     step_i, step_j = ny * ROLES, ROLES
     corners = torch.stack((base, base + step_i, base + step_j, base + step_i + step_j), -1)

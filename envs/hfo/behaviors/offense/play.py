@@ -45,15 +45,19 @@ def style_offense(
     icpt: Intercept,
     server: ServerParams,
     agent: AgentPlan | None = None,
+    first_role: int = 0,
 ) -> tuple[Plan, TeamMemory, torch.Tensor | None]:
     """What every offense player of every episode does this cycle.
 
     Args:
         params: ``[B, S]`` the style of each episode's offense (rows of :class:`OffenseStyle`),
-            or ``[B, R, S]`` one per role (offense index; R at least ``n_off``).
+            or ``[B, R, S]`` one per player's role (R at least ``n_off``).
         icpt: :func:`skills.intercept` of the state.
         agent: player 0's plan when an outside agent controls it: the scripted players neither
             decide nor kick for it, and its kicks join theirs in one :func:`kick_to` call.
+        first_role: the role offense player 0 plays (player ``i`` plays role ``first_role +
+            i``: its lane and its home in a formation table); 1 for a team without role 0,
+            the ad hoc agent's place (Down One).
 
     Returns:
         The ``[B, n_off]`` plan, the updated memory (the defense's columns untouched) and, with
@@ -77,7 +81,7 @@ def style_offense(
         memory.pass_to[:, :n_off],
     ).decided(scripted, state, params, passer, server)
     # 2. off the ball: receivers and the quickest attacker go for the ball, the others position
-    plan, chasing = _off_ball(state, memory, params, icpt, server, kickable, receiver)
+    plan, chasing = _off_ball(state, memory, params, icpt, server, kickable, receiver, first_role)
     # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed, at its
     # style's off-ball power (a holder stops the chase, so no awaiting receiver is chasing)
     passing = scripted & (intents.intent == Intent.PASS)
@@ -143,12 +147,13 @@ def _off_ball(
     server: ServerParams,
     kickable: torch.Tensor,
     receiver: torch.Tensor,
+    first_role: int,
 ) -> tuple[Plan, torch.Tensor]:
     """The plan of the attackers off the ball, and ``[B, n_off]`` bool: who chases it. The
     receiver of a kick goes for it; without one, the chasers of their ``chase`` rules (nobody
     while a teammate has it); the others go to their positions."""
     n_off = state.num_offense
-    goal_to = positions(state, params, server)  # [B, n_off, 2]
+    goal_to = positions(state, params, server, first_role)  # [B, n_off, 2]
     cycles = icpt.cycles[:, :n_off]
     chasing = loose_ball_chasers(state, params, cycles)
     chasing = torch.where((receiver >= 0)[:, None], _lanes(state) == receiver[:, None], chasing)

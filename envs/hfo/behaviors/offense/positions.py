@@ -30,17 +30,21 @@ TOUCHLINE_GAP = 1.0  # m, ... and this far from the touchlines
 PARK_SPOT = (2.0, -32.0)  # m, a far corner, where the ``parked_player`` knob sends its player
 
 
-def positions(state: WorldState, params: torch.Tensor, server: ServerParams) -> torch.Tensor:
+def positions(
+    state: WorldState, params: torch.Tensor, server: ServerParams, first_role: int = 0
+) -> torch.Tensor:
     """``[B, n_off, 2]`` where each attacker goes off the ball, by its own style (``params``
-    ``[B, n_off, S]``, a row per player, or ``[B, S]``, one per team)."""
+    ``[B, n_off, S]``, a row per player, or ``[B, S]``, one per team); offense player ``i``
+    plays role ``first_role + i`` (its lane and its home in a formation table)."""
     n_off = state.num_offense
     params = per_player(params, n_off)
     ball = state.ball_pos  # [B, 2]
     dev = ball.device
     half_wid = server.pitch_width / 2
-    lane = torch.arange(n_off, device=dev)  # attackers spread over lanes by index
-    side = torch.where(lane % 2 == 0, 1.0, -1.0)[None] * torch.where(ball[:, 1:2] > 0, -1.0, 1.0)
-    rank = (1 + lane // 2).float()[None]  # [1, n_off]
+    lane = torch.arange(n_off, device=dev)  # attackers spread over lanes by role
+    role = lane + first_role
+    side = torch.where(role % 2 == 0, 1.0, -1.0)[None] * torch.where(ball[:, 1:2] > 0, -1.0, 1.0)
+    rank = (1 + role // 2).float()[None]  # [1, n_off]
 
     x = ball[:, :1] + style_param(params, "forward")  # [B, n_off]
     near_y = ball[:, 1:2] + side * style_param(params, "support") * rank
@@ -50,7 +54,7 @@ def positions(state: WorldState, params: torch.Tensor, server: ServerParams) -> 
     table = style_param(params, "formation_table")  # [B, n_off]
     tabled = table >= 0
     if bool(tabled.any()):
-        home = home_positions(table.long(), ball, n_off)  # [B, n_off, 2]
+        home = home_positions(table.long(), ball, n_off, first_role)  # [B, n_off, 2]
         x = torch.where(tabled, home[..., 0], x)
         y = torch.where(tabled, home[..., 1], y)
     if state.num_defense > 1:
@@ -60,8 +64,8 @@ def positions(state: WorldState, params: torch.Tensor, server: ServerParams) -> 
         )
         runs = style_param(params, "run_behind") > 0.5
         x = torch.where(runs, torch.maximum(x, behind), x)
-    slot_x = torch.tensor(FORMATION_X, device=dev).repeat(3)[:n_off][None]
-    slot_y = side * torch.tensor(FORMATION_Y, device=dev).repeat(3)[:n_off][None]
+    slot_x = torch.tensor(FORMATION_X, device=dev).repeat(3)[role][None]
+    slot_y = side * torch.tensor(FORMATION_Y, device=dev).repeat(3)[role][None]
     f = style_param(params, "formation")
     x = (1 - f) * x + f * slot_x
     y = (1 - f) * y + f * slot_y
