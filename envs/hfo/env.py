@@ -123,6 +123,13 @@ Version History:
       ``striker``, ``presser``, ``target_man``, ``dribbler``, ``playmaker``, ``soloist``,
       ``sharpshooter`` (``wall_pass`` and ``winger`` are gone); a designed response each. Same
       physics, observations, actions and rewards; data and libraries of v6 are refused.
+    * v8: full HFO's roles 2 and 3 (issues 19 and 20). Each type's roles 2 and 3 play a support
+      of their own (``zoo.SUPPORTS``), chosen by a second search with role 0 and role 1 fixed, so
+      that every full-HFO team is plausible (v7: roles 2 and 3 repeated role 1, and the
+      ``target_man`` and ``playmaker`` teams hardly scored). Limited HFO, which fields roles 0
+      and 1 only, plays as in v7. Down One plays the team without role 0 (it dropped the last
+      role). Same physics, observations, actions and rewards; data and libraries of v7 are
+      refused.
 """
 
 from __future__ import annotations
@@ -146,7 +153,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v7"
+ENV_VERSION = "v8"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

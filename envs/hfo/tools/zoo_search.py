@@ -15,6 +15,13 @@ response family, not over learned policies.
 plays candidates; ``--select c.json [more.json ...]`` prints the best conflict set and a
 shortlist (the candidates of the 30 best sets), to replay on another seed with ``--candidates
 3,9,16,...``.
+
+Full HFO's roles 2 and 3 (a type's *support*; limited HFO has no role 2) were found the same
+way, with role 0 and role 1 fixed: ``--supports 120:160 --preset full --episodes 120 --seed 21``
+plays every type with every support of :func:`support_pool` and the designed responses;
+``--shortlist s.json --family --episodes 300 --seed 22`` replays a shortlist with the whole
+family; ``--select-supports`` prints the team :func:`choose_team` keeps: one support per type,
+its team plausible, by a grouped conflict search.
 """
 
 from __future__ import annotations
@@ -38,7 +45,15 @@ from envs.hfo.behaviors.team import TEAMMATES
 from envs.hfo.responses import ResponseRule
 from envs.hfo.tools.best_response import best_response_table, rule_family
 
-__all__ = ["PASS_CONVENTIONS", "candidate", "conflict_set", "play_candidates"]
+__all__ = [
+    "PASS_CONVENTIONS",
+    "candidate",
+    "choose_team",
+    "conflict_set",
+    "play_candidates",
+    "play_supports",
+    "support_pool",
+]
 
 #: The one pass convention a candidate holds to, and the fields each sets.
 PASS_CONVENTIONS: dict[str, dict[str, float]] = {
@@ -122,25 +137,37 @@ def _set_score(cols: torch.Tensor, best: torch.Tensor, chosen: list[int]) -> tup
 
 
 def conflict_set(
-    cols: torch.Tensor, k: int = 7, restarts: int = 400, seed: int = 0
+    cols: torch.Tensor,
+    k: int = 7,
+    restarts: int = 400,
+    seed: int = 0,
+    groups: Sequence[int] | None = None,
 ) -> list[tuple[float, list[int]]]:
     """``cols`` ``[N, R]`` (candidates x rules) -> the distinct local optima of the set score,
     best first: ``(score, candidate indices)``. A set's rules are its candidates' best rules
     and must differ; its score sums the margins (capped at :data:`MARGIN_CAP`) and adds half
     the weakest (up to :data:`MARGIN_FLOOR`). Local search: swap one member at a time while
-    the score grows, from ``restarts`` random sets."""
+    the score grows, from ``restarts`` random sets. With ``groups`` (``[N]``, each candidate's
+    group) a set holds one candidate of each group (``k`` is then the number of groups), and a
+    member is swapped only for another of its group."""
     best = cols.argmax(dim=1)
     n = cols.shape[0]
     rng = random.Random(seed)
+    if groups is None:
+        slots = None
+    else:
+        labels = sorted(set(groups))
+        slots = [[i for i in range(n) if groups[i] == g] for g in labels]
+        k = len(slots)
     optima: dict[tuple[int, ...], float] = {}
     for _ in range(restarts):
-        chosen = rng.sample(range(n), k)
+        chosen = rng.sample(range(n), k) if slots is None else [rng.choice(m) for m in slots]
         score, _ = _set_score(cols, best, chosen)
         improved = True
         while improved:
             improved = False
             for slot in range(k):
-                for c in range(n):
+                for c in range(n) if slots is None else slots[slot]:
                     if c in chosen:
                         continue
                     trial = [*chosen[:slot], c, *chosen[slot + 1 :]]
@@ -149,6 +176,97 @@ def conflict_set(
                         chosen, score, improved = trial, s, True
         optima[tuple(sorted(chosen))] = score
     return sorted(((s, list(c)) for c, s in optima.items()), key=lambda sc: -sc[0])
+
+
+def support_pool(indices: Sequence[int]) -> dict[str, OffenseStyle | None]:
+    """The styles roles 2 and 3 may play in full HFO beside a type's role 1: ``"same"`` (role
+    1's own style, None here), each zoo type's teammate style (``"mates_<type>"``), the
+    all-rounder :data:`~envs.hfo.behaviors.offense.zoo.ROLE0` (``"role0"``), and candidates
+    ``indices`` (``"candidate<i>"``)."""
+    from envs.hfo.behaviors.offense.zoo import STYLES
+
+    pool: dict[str, OffenseStyle | None] = {"same": None, "role0": ROLE0}
+    pool.update({f"mates_{name}": team.roles[1] for name, team in STYLES.items()})
+    pool.update({f"candidate{i}": candidate(i)[0] for i in indices})
+    return pool
+
+
+def supported(type_name: str, support: OffenseStyle | None) -> TeamStyle:
+    """Built-in type ``type_name`` with ``support`` playing roles 2 and 3 (None: as before)."""
+    from envs.hfo.behaviors.offense.zoo import STYLES
+
+    team = STYLES[type_name]
+    return team if support is None else TeamStyle((*team.roles[:2], support))
+
+
+def play_supports(
+    types: Sequence[str],
+    pool: Mapping[str, OffenseStyle | None],
+    episodes: int,
+    seed: int,
+    preset: str = "full",
+    batch: int = 24,
+    rules: Mapping[str, ResponseRule] | None = None,
+) -> list[dict]:
+    """Each type with each support of ``pool`` in roles 2 and 3 (see :func:`supported`): the
+    goal rate of every rule (default: the designed responses) in the agent's place (``col``),
+    of the all-scripted team (``scripted``) and of the team without role 0 (``down_one``),
+    ``episodes`` each. ``pool`` maps a support's name to its style, or a type to its own
+    names: ``{type: {name: style}}``."""
+    from envs.hfo.behaviors.match import play_scripted
+    from envs.hfo.params import HFOConfig
+    from envs.hfo.responses import DESIGNED_RESPONSES
+    from envs.hfo.state import Status
+
+    config = HFOConfig.preset(preset)
+    down = dataclasses.replace(config, num_offense=config.num_offense - 1)
+    per_type = {t: pool[t] if isinstance(pool.get(t), Mapping) else pool for t in types}
+    styles = {(t, s): style for t in types for s, style in per_type[t].items()}
+    pairs = list(styles)
+    responses = list(DESIGNED_RESPONSES) if rules is None else rules
+    records = []
+    for start in range(0, len(pairs), batch):
+        names = []
+        for t, s in pairs[start : start + batch]:
+            name = f"{t}+{s}"
+            if name not in TEAMMATES:
+                register_teammate(name, supported(t, styles[(t, s)]))
+            names.append(name)
+        table = best_response_table(preset, episodes, types=names, responses=responses, seed=seed)
+        rates = {}
+        for key, cfg, first in (("scripted", config, 0), ("down_one", down, 1)):
+            played = play_scripted(
+                cfg, names, None, episodes * len(names), seed=seed, first_role=first
+            )
+            goal = (played.status == Status.GOAL).float()
+            rates[key] = [float(goal[played.type_idx == i].mean()) for i in range(len(names))]
+        for i, (t, s) in enumerate(pairs[start : start + batch]):
+            records.append(
+                {
+                    "type": t,
+                    "support": s,
+                    "col": table.rate[:, i].tolist(),
+                    "scripted": rates["scripted"][i],
+                    "down_one": rates["down_one"][i],
+                }
+            )
+        print(f"{len(records)} of {len(pairs)} teams", flush=True)
+    return records
+
+
+PLAUSIBLE = (0.15, 0.55)  # the all-scripted goal rates a team may have (issue 20's range)
+
+
+def choose_team(records: Sequence[dict], restarts: int = 300) -> tuple[float, list[dict]]:
+    """Records of :func:`play_supports` -> ``(score, one record per type)``: the best set of a
+    grouped :func:`conflict_set` (a group per type) over the plausible teams (all-scripted goal
+    rate within :data:`PLAUSIBLE`)."""
+    low, high = PLAUSIBLE
+    ok = [r for r in records if low <= r["scripted"] <= high]
+    types = sorted({r["type"] for r in ok})
+    cols = torch.tensor([r["col"] for r in ok])
+    score, chosen = conflict_set(cols, groups=[types.index(r["type"]) for r in ok])[0]
+    return score, [ok[i] for i in chosen]
 
 
 def _indices(spec: str) -> list[int]:
@@ -167,8 +285,25 @@ def main() -> None:
     parser.add_argument("--preset", default="limited")
     parser.add_argument("--json", help="write the candidates' columns here")
     parser.add_argument("--select", nargs="+", help="columns files: print the best sets")
+    parser.add_argument(
+        "--supports", help="'start:stop' or 'i,j,k': play support_pool(these) in roles 2-3"
+    )
+    parser.add_argument("--types", help="with --supports: 'a,b,c' (default: the zoo)")
+    parser.add_argument(
+        "--family", action="store_true", help="with --supports: every rule of the family"
+    )
+    parser.add_argument(
+        "--shortlist", help="with --supports: a JSON file {type: [support names]} to play only"
+    )
+    parser.add_argument("--select-supports", nargs="+", help="support files: the best team")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.select_supports:
+        _print_team(args.select_supports)
+        return
+    if args.supports:
+        _play_supports_cli(args)
+        return
     if args.select:
         records = []
         for path in args.select:
@@ -205,6 +340,45 @@ def main() -> None:
         with open(args.json, "w") as f:
             json.dump({**meta, "results": records}, f, indent=1)
     print(f"{len(records)} candidates in {meta['seconds']:.0f} s")
+
+
+def _play_supports_cli(args: argparse.Namespace) -> None:
+    from envs.hfo.behaviors.offense.zoo import STYLES
+
+    types = args.types.split(",") if args.types else list(STYLES)
+    rules = rule_family() if args.family else None
+    start = time.perf_counter()
+    pool: Mapping = support_pool(_indices(args.supports))
+    if args.shortlist:
+        with open(args.shortlist) as f:
+            shortlist = json.load(f)
+        pool = {t: {name: pool[name] for name in shortlist[t]} for t in types}
+    records = play_supports(types, pool, args.episodes, args.seed, args.preset, rules=rules)
+    rule_names = list(rule_family()) if args.family else None
+    meta = {"rules": rule_names, "episodes": args.episodes, "seed": args.seed}
+    if args.json:
+        with open(args.json, "w") as f:
+            elapsed = time.perf_counter() - start
+            json.dump({**meta, "seconds": elapsed, "results": records}, f, indent=1)
+    print(f"{len(records)} teams in {time.perf_counter() - start:.0f} s")
+
+
+def _print_team(paths: Sequence[str]) -> None:
+    records, rules = [], None
+    for path in paths:
+        with open(path) as f:
+            data = json.load(f)
+        records += data["results"]
+        rules = data.get("rules") or rules
+    score, team = choose_team(records)
+    print(f"best team (score {score:.3f}):")
+    for rec in team:
+        best = max(range(len(rec["col"])), key=rec["col"].__getitem__)
+        rule = rules[best] if rules else f"response {best}"
+        print(
+            f"  {rec['type']:13s} {rec['support']:19s} {rule:36s} {rec['col'][best]:.3f}  "
+            f"all-scripted {rec['scripted']:.3f}, Down One {rec['down_one']:.3f}"
+        )
 
 
 if __name__ == "__main__":

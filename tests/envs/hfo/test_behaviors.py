@@ -215,20 +215,22 @@ def test_full_hfo_passes_reach_their_receivers():
     assert t.kick_fraction[("pass", "out_of_bounds")][0] < 0.05
 
 
-@pytest.mark.parametrize("preset", ["limited", "full"])
-def test_down_one_scores_below_the_whole_team(preset):
+@pytest.mark.parametrize(
+    ("preset", "per_type", "gap"), [("limited", 200, 0.05), ("full", 400, 0.03)]
+)
+def test_down_one_scores_below_the_whole_team(preset, per_type, gap):
     """Down One (the teammates without role 0, the agent's place) against the whole team of
-    the same types: the paper's Down One is below every team with the agent. Env v7, seed 0,
-    means over the types: limited 1v2 0.14 (500 episodes per type) against 2v2 0.37 (2,000);
-    full 3v5 0.16 against 4v5 0.27 (1,000)."""
+    the same types: the paper's Down One is below every team with the agent (issue 19's
+    target: 3v5 at least 0.03 below 4v5). Env v8, seed 0, 2,000 episodes per type, means over
+    the types: limited 1v2 0.142 against 2v2 0.370; full 3v5 0.241 against 4v5 0.311."""
     base = HFOConfig.preset(preset)
     down = HFOConfig.preset(preset, num_offense=base.num_offense - 1)
-    types = torch.arange(1400) % 7  # 200 per type
+    types = torch.arange(7 * per_type) % 7
     whole = play_scripted(base, ScriptedTeam(base), types, seed=0)
     without = play_scripted(down, ScriptedTeam(down, first_role=1), types, seed=0)
     assert bool(without.state.done.all())
     rate, down_rate = whole.scored.float().mean().item(), without.scored.float().mean().item()
-    assert 0.05 < down_rate < rate - 0.05  # about 0.013 standard error each
+    assert 0.05 < down_rate < rate - gap  # the difference's standard error: 0.017 / 0.012
 
 
 @pytest.fixture(scope="module")

@@ -154,11 +154,12 @@ def test_a_formation_table_gives_its_home_positions():
 
 
 def test_team_styles_give_a_row_per_role_and_the_last_role_repeats():
-    team = STYLES["presser"]
-    rows = team.as_tensor(4)
+    rows = STYLES["soloist"].as_tensor(4)  # role 0 and the teammates
     assert rows.shape == (4, len(OffenseStyle.field_names()))
     assert torch.equal(rows[2], rows[1]) and torch.equal(rows[3], rows[1])
     assert not torch.equal(rows[0], rows[1])
+    rows = STYLES["presser"].as_tensor(4)  # role 0, role 1 and the support of roles 2-3
+    assert torch.equal(rows[3], rows[2]) and not torch.equal(rows[2], rows[1])
     with pytest.raises(TypeError):
         TeamStyle(())
 

@@ -10,9 +10,17 @@ import torch
 
 from envs.hfo.behaviors import STYLES
 from envs.hfo.behaviors.offense import BOUNDS, OffenseStyle
-from envs.hfo.behaviors.offense.zoo import CANDIDATES
+from envs.hfo.behaviors.offense.zoo import CANDIDATES, SUPPORTS
 from envs.hfo.tools.best_response import rule_family
-from envs.hfo.tools.zoo_search import PASS_CONVENTIONS, candidate, conflict_set, play_candidates
+from envs.hfo.tools.zoo_search import (
+    PASS_CONVENTIONS,
+    candidate,
+    choose_team,
+    conflict_set,
+    play_candidates,
+    play_supports,
+    support_pool,
+)
 
 
 def test_candidates_are_reproducible_and_within_bounds():
@@ -67,3 +75,51 @@ def test_each_built_in_type_is_its_candidate_field_for_field():
     assert set(CANDIDATES) == set(STYLES)
     for name, index in CANDIDATES.items():
         assert STYLES[name].role(1) == candidate(index)[0], name
+
+
+def test_roles_2_and_3_play_each_types_support_field_for_field():
+    assert set(SUPPORTS) == set(STYLES)
+    pool = support_pool(range(120, 160))
+    for name, support in SUPPORTS.items():
+        team = STYLES[name]
+        want = team.role(1) if support == "same" else pool[support]
+        assert team.role(2) == want and team.role(3) == want, name
+    assert pool["mates_presser"] == STYLES["presser"].role(1) and pool["same"] is None
+
+
+def test_a_grouped_conflict_set_takes_one_member_of_each_group():
+    # types A (rows 0-1) and B (rows 2-3): A's row 1 and B's row 2 need rules of their own;
+    # A's row 0 needs rule 1 like B's row 2 would, so the pair (0, 2) shares a rule
+    cols = torch.tensor(
+        [
+            [0.1, 0.5, 0.1],
+            [0.5, 0.1, 0.1],
+            [0.1, 0.5, 0.2],
+            [0.3, 0.3, 0.35],
+        ]
+    )
+    score, chosen = conflict_set(cols, restarts=30, groups=[0, 0, 1, 1])[0]
+    assert sorted(chosen) == [1, 2]
+    assert score == pytest.approx(2 * 0.12 + 0.5 * 0.05)
+
+
+def test_a_team_is_chosen_among_plausible_supports_only():
+    def rec(t, s, col, scripted):
+        return {"type": t, "support": s, "col": col, "scripted": scripted, "down_one": 0.1}
+
+    records = [
+        rec("a", "x", [0.6, 0.1], 0.60),  # the largest margin, but scores too much alone
+        rec("a", "y", [0.4, 0.2], 0.30),
+        rec("b", "x", [0.1, 0.3], 0.20),
+    ]
+    _, team = choose_team(records)
+    assert [(r["type"], r["support"]) for r in team] == [("a", "y"), ("b", "x")]
+
+
+def test_supports_play_every_response_and_the_all_scripted_teams():
+    pool = {"same": None, "candidate121": candidate(121)[0]}
+    records = play_supports(["soloist"], pool, episodes=2, seed=1, batch=1)
+    assert [r["support"] for r in records] == ["same", "candidate121"]
+    for r in records:
+        assert len(r["col"]) == len(STYLES) and all(0.0 <= x <= 1.0 for x in r["col"])
+        assert r["scripted"] in (0.0, 0.5, 1.0) and r["down_one"] in (0.0, 0.5, 1.0)

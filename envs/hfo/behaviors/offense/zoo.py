@@ -42,6 +42,26 @@ type              the teammates (roles 1-3)               what role 0 (the agent
                   lay the ball off only within 9 m
 ================  ======================================  =========================================
 
+**Roles 2 and 3** play only in full HFO (limited HFO fields role 0 and role 1). They are each
+type's *support*, chosen in a second search (:func:`~envs.hfo.tools.zoo_search.play_supports`):
+with role 0 and role 1 fixed, every type played with 50 supports (its own teammates' style,
+each zoo type's teammates, ``ROLE0``, 40 candidates) and the designed responses, 120 episodes
+each; the shortlist with the whole 64-rule family, 300 episodes; kept per type the support of
+a plausible team (all-scripted goal rate in [0.15, 0.55]) in the best set of a grouped conflict
+search (:func:`~envs.hfo.tools.zoo_search.conflict_set` with a group per type):
+
+================  =========================================================================
+type              roles 2 and 3 (``SUPPORTS``)
+================  =========================================================================
+``striker``       candidate 153: no passes; shoot from 32 m; 10 m dribbles; runs behind
+``presser``       the ``dribbler``'s teammates: 10 m dribbles; pass when pressed
+``target_man``    candidate 148: no passes; ball-side chaser; comes short (``come_short``)
+``dribbler``      the ``sharpshooter``'s teammates: shoot from 32 m; lay-offs within 9 m
+``playmaker``     candidate 125: no passes; never chases; 10 m dribbles from deep
+``soloist``       its own teammates' style (unchanged)
+``sharpshooter``  candidate 122: ball-side chaser; passes of 15 m or more; high (``high_striker``)
+================  =========================================================================
+
 Lane fields (``forward``, ``width``, ``support``) do nothing where a formation table sets the
 home positions; they are kept as the search drew them. Role 0 plays :data:`ROLE0` (an
 agent2d-like all-rounder) with the role-0 home position of its type's formation table. Where
@@ -58,13 +78,14 @@ import dataclasses
 from envs.hfo.behaviors.offense.formations import formation_index
 from envs.hfo.behaviors.offense.style import CHASE_RULES, OffenseStyle, TeamStyle
 
-__all__ = ["CANDIDATES", "STYLES"]
+__all__ = ["CANDIDATES", "STYLES", "SUPPORTS"]
 
 QUICKEST, NEVER, ALWAYS, BALL_SIDE = (float(CHASE_RULES.index(r)) for r in CHASE_RULES)
 
 
-def _team(lead: OffenseStyle, mates: OffenseStyle) -> TeamStyle:
-    return TeamStyle((lead, mates))
+def _team(lead: OffenseStyle, mates: OffenseStyle, support: OffenseStyle | None = None):
+    """Role 0, role 1 and (when given) the support playing roles 2 and 3."""
+    return TeamStyle((lead, mates) if support is None else (lead, mates, support))
 
 
 #: Role 0's way of playing in every type, before the type's complement: an agent2d-like
@@ -89,6 +110,45 @@ CANDIDATES: dict[str, int] = {
     "sharpshooter": 23,
 }
 
+#: Each type's support, roles 2 and 3 (full HFO): an entry of
+#: :func:`envs.hfo.tools.zoo_search.support_pool` ("same": role 1's style).
+SUPPORTS: dict[str, str] = {
+    "striker": "candidate153",
+    "presser": "mates_dribbler",
+    "target_man": "candidate148",
+    "dribbler": "mates_sharpshooter",
+    "playmaker": "candidate125",
+    "soloist": "same",
+    "sharpshooter": "candidate122",
+}
+
+#: The teammates of the ``dribbler`` and of the ``sharpshooter``, which two other types' supports
+#: play.
+DRIBBLER_MATES = OffenseStyle(
+    shoot_range=10.0,
+    shoot_safety=2.0,
+    pass_safety=0.0,
+    pass_pressure=8.0,
+    prefer_open=0.0,
+    pass_lead=3.0,
+    dribble_length=10.0,
+    forward=15.0,
+    width=0.1,
+    off_ball_power=70.0,
+)
+SHARPSHOOTER_MATES = OffenseStyle(
+    chase=BALL_SIDE,
+    shoot_range=32.0,
+    forward_only=1.0,
+    prefer_open=0.0,
+    pass_lead=3.0,
+    dribble_length=3.0,
+    width=0.9,
+    off_ball_power=100.0,
+    formation_table=formation_index("target_man"),
+    pass_reach=9.0,
+)
+
 #: The seven teammate types of the zoo, by name.
 STYLES: dict[str, TeamStyle] = {
     "striker": _team(
@@ -109,6 +169,20 @@ STYLES: dict[str, TeamStyle] = {
             off_ball_power=70.0,
             formation_table=formation_index("high_striker"),
         ),
+        OffenseStyle(  # candidate 153
+            shoot_range=32.0,
+            shoot_safety=2.0,
+            pass_pressure=8.0,
+            prefer_open=0.0,
+            pass_lead=3.0,
+            dribble_length=10.0,
+            dribble_safety=0.0,
+            width=0.1,
+            run_behind=1.0,
+            off_ball_power=100.0,
+            come_to_ball=0.0,
+            no_passes=1.0,
+        ),
     ),
     "presser": _team(
         _role0(chase=NEVER, formation_table=formation_index("target_man")),
@@ -124,6 +198,7 @@ STYLES: dict[str, TeamStyle] = {
             off_ball_power=70.0,
             formation_table=formation_index("target_man"),
         ),
+        DRIBBLER_MATES,
     ),
     "target_man": _team(
         _role0(formation_table=formation_index("come_short")),
@@ -141,22 +216,21 @@ STYLES: dict[str, TeamStyle] = {
             formation_table=formation_index("come_short"),
             pass_reach=9.0,
         ),
-    ),
-    "dribbler": _team(
-        ROLE0,
-        OffenseStyle(
-            shoot_range=10.0,
+        OffenseStyle(  # candidate 148
+            chase=BALL_SIDE,
+            shoot_range=22.0,
             shoot_safety=2.0,
             pass_safety=0.0,
-            pass_pressure=8.0,
             prefer_open=0.0,
             pass_lead=3.0,
-            dribble_length=10.0,
-            forward=15.0,
+            dribble_length=3.0,
             width=0.1,
             off_ball_power=70.0,
+            formation_table=formation_index("come_short"),
+            no_passes=1.0,
         ),
     ),
+    "dribbler": _team(ROLE0, DRIBBLER_MATES, SHARPSHOOTER_MATES),
     "playmaker": _team(
         _role0(formation_table=formation_index("drop_deep")),
         OffenseStyle(
@@ -173,6 +247,23 @@ STYLES: dict[str, TeamStyle] = {
             come_to_ball=0.0,
             formation_table=formation_index("drop_deep"),
             pass_min_dist=15.0,
+        ),
+        OffenseStyle(  # candidate 125
+            chase=NEVER,
+            shoot_range=22.0,
+            pass_safety=0.0,
+            pass_pressure=8.0,
+            forward_only=1.0,
+            prefer_open=1.0,
+            pass_lead=0.0,
+            dribble_length=10.0,
+            dribble_safety=0.0,
+            forward=-5.0,
+            width=0.1,
+            run_behind=1.0,
+            off_ball_power=100.0,
+            formation_table=formation_index("drop_deep"),
+            no_passes=1.0,
         ),
     ),
     "soloist": _team(
@@ -195,17 +286,22 @@ STYLES: dict[str, TeamStyle] = {
     ),
     "sharpshooter": _team(
         _role0(formation_table=formation_index("target_man")),
-        OffenseStyle(
+        SHARPSHOOTER_MATES,
+        OffenseStyle(  # candidate 122
             chase=BALL_SIDE,
-            shoot_range=32.0,
-            forward_only=1.0,
+            shoot_range=10.0,
+            shoot_safety=2.0,
+            pass_pressure=8.0,
             prefer_open=0.0,
-            pass_lead=3.0,
+            pass_lead=0.0,
             dribble_length=3.0,
-            width=0.9,
-            off_ball_power=100.0,
-            formation_table=formation_index("target_man"),
-            pass_reach=9.0,
+            dribble_safety=0.0,
+            forward=15.0,
+            width=0.1,
+            run_behind=1.0,
+            off_ball_power=70.0,
+            formation_table=formation_index("high_striker"),
+            pass_min_dist=15.0,
         ),
     ),
 }
