@@ -13,7 +13,9 @@ from plastic_torch.evaluate import EvalResult, two_proportion_test
 from plastic_torch.files import atomic_save_figure, atomic_write_text
 from plastic_torch.markdown import markdown_table
 
-__all__ = ["PAPER", "log_evaluation", "write_report"]
+__all__ = ["PAPER", "log_evaluation", "top_pick_accuracy", "write_report"]
+
+TOP_PICK_EPISODES = (1, 5, 25)  # after which episodes PLASTIC's top pick is reported
 
 #: The paper's numbers (Barrett & Stone 2015, §6), to set beside ours.
 PAPER = {
@@ -73,22 +75,38 @@ def write_report(
                 )[1]
                 for e in range(episodes)
             ]
+    entries = meta.get("types")  # the library's entries; the trials' types when they differ
+    own_types = meta.get("true_types", entries) is entries
+    top_pick = top_pick_accuracy(by_name["plastic"]) if "plastic" in by_name and own_types else {}
     summary = {
         "meta": meta,
         "paper": PAPER.get(preset),
         "p_values_plastic_vs": tests,
+        "plastic_top_pick": {str(e): v for e, v in top_pick.items()},
         "fraction": {r.method: r.fraction.tolist() for r in results},
         "stderr": {r.method: r.stderr.tolist() for r in results},
     }
     # every file whole or not at all (earlier results stay until replaced)
     atomic_write_text(out / "results.csv", csv_text.getvalue())
     atomic_write_text(out / "results.json", json.dumps(summary, indent=1))
-    atomic_write_text(out / "table.md", _table(results, tests, preset, meta))
+    atomic_write_text(out / "table.md", _table(results, tests, preset, meta, top_pick))
     _figure(results, out / "fraction_scored.png", preset, meta)
     if "plastic" in by_name and by_name["plastic"].beliefs is not None:
-        entries = meta.get("types")  # the library's entries; the trials' types when they differ
         _beliefs(by_name["plastic"], out / "beliefs.png", entries, meta.get("true_types", entries))
     return out
+
+
+def top_pick_accuracy(
+    result: EvalResult, episodes: tuple[int, ...] = TOP_PICK_EPISODES
+) -> dict[int, float]:
+    """The fraction of trials whose most believed library entry is the true type at the end of
+    each of ``episodes`` (those the trials reach); ties count for the first entry. Only
+    meaningful when the trials' types are the library's entries (not for held-out types)."""
+    if result.beliefs is None:
+        return {}
+    top = result.beliefs.argmax(dim=-1)  # [N, episodes]
+    hits = top == result.true_types[:, None]
+    return {e: float(hits[:, e - 1].float().mean()) for e in episodes if e <= hits.shape[1]}
 
 
 def log_evaluation(folder: str | Path, results: list[EvalResult]) -> None:
@@ -113,7 +131,7 @@ def _title(preset: str | None, meta: dict) -> str:
     return f"preset `{preset}`"
 
 
-def _table(results, tests, preset, meta) -> str:
+def _table(results, tests, preset, meta, top_pick) -> str:
     episodes = results[0].scored.shape[1]
     marks = [e for e in (1, 2, 5, 10, 25, 100) if e <= episodes]
     head = ["method", *(f"episode {e}" for e in marks), "mean", "PLASTIC better at p<0.01"]
@@ -138,6 +156,9 @@ def _table(results, tests, preset, meta) -> str:
             better = f"{wins} of {episodes} episodes"
         rows.append([r.method, *cells, f"{r.fraction.mean():.3f}", better])
     lines.append(markdown_table(head, rows).rstrip("\n"))
+    if top_pick:
+        picks = ", ".join(f"{v:.3f} after episode {e}" for e, v in top_pick.items())
+        lines += ["", f"PLASTIC's top pick is the true type in a fraction of trials: {picks}."]
     paper = PAPER.get(preset)
     if paper:
         lines += ["", "The paper (its simulator and RoboCup teams, not ours):", ""]

@@ -11,7 +11,7 @@ from tensordict import TensorDict
 
 from plastic_torch.app.cli import main
 from plastic_torch.app.config import load_experiment
-from plastic_torch.app.reports.evaluation import write_report
+from plastic_torch.app.reports.evaluation import top_pick_accuracy, write_report
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.task import library_meta, load_library, task_spec
 from plastic_torch.collect import CollectConfig, load_transitions, missing_shards, write_shard
@@ -194,6 +194,31 @@ def test_an_evaluation_reuses_the_chunks_an_earlier_run_finished(tmp_path, monke
         methods.run_methods(
             exp, spec, library, teammates, ["random"], types, 2, cache=cache, key={"x": 1}
         )
+
+
+def test_the_report_gives_plastics_top_pick_accuracy_by_hand(tmp_path):
+    # 4 trials x 5 episodes x 2 entries; true types 0, 1, 1, 0; after episode 1 trials 0 and 1
+    # believe the right entry most (trial 2's tie counts for entry 0), after episode 5 trial 2
+    # too
+    beliefs = torch.full((4, 5, 2), 0.5)
+    beliefs[0, :, 0] = 0.9
+    beliefs[1, :, 1] = 0.8
+    beliefs[2, 4, 1] = 0.7
+    beliefs[3, :, 1] = 0.6
+    scored = torch.zeros(4, 5, dtype=torch.bool)
+    result = EvalResult("plastic", scored, torch.tensor([0, 1, 1, 0]), beliefs)
+    assert top_pick_accuracy(result) == {1: 0.5, 5: 0.75}
+    beliefs[2, 0] = torch.tensor([0.4, 0.6])  # trial 2 now right after episode 1 ...
+    beliefs[0, 0] = torch.tensor([0.3, 0.7])  # ... and trial 0 wrong
+    out = write_report([result], tmp_path, "limited", {"trials": 4, "types": ["a", "b"]})
+    assert json.loads((out / "results.json").read_text())["plastic_top_pick"] == {
+        "1": 0.5,
+        "5": 0.75,
+    }
+    assert "0.500 after episode 1, 0.750 after episode 5" in (out / "table.md").read_text()
+    meta = {"types": ["a", "b"], "true_types": ["x", "y"]}  # held-out types: no top pick
+    held = write_report([result], tmp_path / "held", None, meta)
+    assert json.loads((held / "results.json").read_text())["plastic_top_pick"] == {}
 
 
 def test_beliefs_of_held_out_types_name_them_apart_from_the_entries(tmp_path):
