@@ -80,6 +80,29 @@ class CrossPlayResult:
             out[column] = bool(gap > 2 * se)
         return out
 
+    def decomposition(self) -> dict | None:
+        """The per-type block (policy i trained with type i, with type j) as a two-way additive
+        model plus interaction: ``M[i, j] = mean + quality[i] + strength[j] + e[i, j]``, the
+        policy's quality and the teammates' strength as row and column means less the mean.
+        ``type_specific``, the mean of the diagonal's interaction, is what knowing the type adds
+        beyond good policies and strong teammates: Correct (the diagonal's mean) is ``mean +
+        type_specific``. None without a per-type row for every column."""
+        if not all(c in self.rows for c in self.columns):
+            return None
+        block = self.fraction[[self.rows.index(c) for c in self.columns]]  # [T, T]
+        mean = block.mean()
+        quality = block.mean(dim=1) - mean  # [T] by policy
+        strength = block.mean(dim=0) - mean  # [T] by teammate type
+        interaction = block - mean - quality[:, None] - strength[None, :]
+        return {
+            "mean": float(mean),
+            "policy_quality": dict(zip(self.columns, quality.tolist())),
+            "teammate_strength": dict(zip(self.columns, strength.tolist())),
+            "type_specific": float(interaction.diagonal().mean()),
+            "correct": float(block.diagonal().mean()),
+            "best_single": float(block.mean(dim=1).max()),
+        }
+
     def to_dict(self) -> dict:
         return {
             "rows": self.rows,
@@ -89,6 +112,7 @@ class CrossPlayResult:
             "fraction": self.fraction.tolist(),
             "stderr": self.stderr.tolist(),
             "diagonal_best_in_column": self.diagonal_wins(),
+            "decomposition": self.decomposition(),
         }
 
 
@@ -198,6 +222,18 @@ def _table(result: CrossPlayResult, meta: dict) -> str:
                 f"- The type's own policy beats `{reference}` by more than 2 standard errors "
                 f"with {sum(beats.values())} of {len(beats)} types."
             )
+    parts = result.decomposition()
+    if parts is not None:
+        quality = ", ".join(f"{k} {v:+.3f}" for k, v in parts["policy_quality"].items())
+        strength = ", ".join(f"{k} {v:+.3f}" for k, v in parts["teammate_strength"].items())
+        lines += [
+            f"- The per-type block as mean + policy quality + teammate strength + interaction: "
+            f"mean {parts['mean']:.3f}; Correct (its diagonal) {parts['correct']:.3f} = mean + "
+            f"the type-specific part {parts['type_specific']:+.3f}; the best single per-type "
+            f"policy {parts['best_single']:.3f}.",
+            f"- Policy quality (row mean less the mean): {quality}.",
+            f"- Teammate strength (column mean less the mean): {strength}.",
+        ]
     return "\n".join(lines) + "\n"
 
 

@@ -75,6 +75,27 @@ def test_statistics_by_hand():
     assert r.diagonal_wins()["a"] is False
 
 
+def test_the_decomposition_recovers_a_hand_made_additive_matrix():
+    # M[i, j] = 0.3 + quality[i] + strength[j] + 0.3 on the diagonal (T = 3): the fit finds
+    # quality and strength, and the diagonal's interaction is 0.3 (1 - 1/3) = 0.2
+    quality, strength = torch.tensor([0.05, -0.1, 0.05]), torch.tensor([0.1, 0.0, -0.1])
+    block = 0.3 + quality[:, None] + strength[None, :] + 0.3 * torch.eye(3)
+    goals = torch.cat((block, torch.full((1, 3), 0.1))) * 1000  # + a "random" row
+    r = CrossPlayResult(
+        ["a", "b", "c", "random"], ["a", "b", "c"], goals.round().long(), torch.full((4, 3), 1000)
+    )
+    parts = r.decomposition()
+    assert list(parts["policy_quality"].values()) == pytest.approx(quality.tolist(), abs=1e-6)
+    assert list(parts["teammate_strength"].values()) == pytest.approx(strength.tolist(), abs=1e-6)
+    assert parts["type_specific"] == pytest.approx(0.2, abs=1e-6)
+    assert parts["correct"] == pytest.approx(parts["mean"] + parts["type_specific"])
+    assert parts["mean"] == pytest.approx(0.4) and parts["correct"] == pytest.approx(0.6)
+    no_row = CrossPlayResult(
+        ["a", "random"], ["a", "b"], goals[:2, :2].long(), goals[:2, :2].long()
+    )
+    assert no_row.decomposition() is None
+
+
 def test_written_files_agree_with_the_result(tmp_path):
     r = hand_made()
     paths = write_cross_play(r, tmp_path, {"seed": 3})
@@ -83,4 +104,6 @@ def test_written_files_agree_with_the_result(tmp_path):
     table = paths["table"].read_text()
     assert "| a | **0.500 ± 0.050** | 0.100 ± 0.030 |" in table
     assert "best per-type policy in its column for 3 of 3 types" in table
+    assert data["decomposition"]["correct"] == pytest.approx(0.5)  # (0.5 + 0.4 + 0.6) / 3
+    assert "Correct (its diagonal) 0.500 = mean + the type-specific part" in table
     assert paths["heatmap"].stat().st_size > 1000
