@@ -265,7 +265,8 @@ def choose_team(records: Sequence[dict], restarts: int = 300) -> tuple[float, li
     ok = [r for r in records if low <= r["scripted"] <= high]
     types = sorted({r["type"] for r in ok})
     cols = torch.tensor([r["col"] for r in ok])
-    score, chosen = conflict_set(cols, groups=[types.index(r["type"]) for r in ok])[0]
+    groups = [types.index(r["type"]) for r in ok]
+    score, chosen = conflict_set(cols, restarts=restarts, groups=groups)[0]
     return score, [ok[i] for i in chosen]
 
 
@@ -364,6 +365,8 @@ def _play_supports_cli(args: argparse.Namespace) -> None:
 
 
 def _print_team(paths: Sequence[str]) -> None:
+    from envs.hfo.responses import DESIGNED_RESPONSES
+
     records, rules = [], None
     for path in paths:
         with open(path) as f:
@@ -374,7 +377,7 @@ def _print_team(paths: Sequence[str]) -> None:
     print(f"best team (score {score:.3f}):")
     for rec in team:
         best = max(range(len(rec["col"])), key=rec["col"].__getitem__)
-        rule = rules[best] if rules else f"response {best}"
+        rule = rules[best] if rules else f"{list(DESIGNED_RESPONSES)[best]}'s response"
         print(
             f"  {rec['type']:13s} {rec['support']:19s} {rule:36s} {rec['col'][best]:.3f}  "
             f"all-scripted {rec['scripted']:.3f}, Down One {rec['down_one']:.3f}"

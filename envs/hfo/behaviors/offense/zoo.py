@@ -44,7 +44,7 @@ type              the teammates (roles 1-3)               what role 0 (the agent
 
 **Roles 2 and 3** play only in full HFO (limited HFO fields role 0 and role 1). They are each
 type's *support*, chosen in a second search (:func:`~envs.hfo.tools.zoo_search.play_supports`):
-with role 0 and role 1 fixed, every type played with 50 supports (its own teammates' style,
+with role 0 and role 1 fixed, every type played with 49 supports (its own teammates' style,
 each zoo type's teammates, ``ROLE0``, 40 candidates) and the designed responses, 120 episodes
 each; the shortlist with the whole 64-rule family, 300 episodes; kept per type the support of
 a plausible team (all-scripted goal rate in [0.15, 0.55]) in the best set of a grouped conflict
