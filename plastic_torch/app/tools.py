@@ -4,7 +4,6 @@ experiment config (``[bench]``, ``[render]``, ...)."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
 import time
@@ -82,13 +81,13 @@ def behaviors(exp: ExperimentConfig) -> Path:
     from envs.hfo.tools.behavior_report import behavior_report
 
     s = exp.behaviors
-    config = exp.hfo_config()
-    if s.down_one:
-        if config.num_offense < 2:
-            raise ValueError("[behaviors] down_one needs at least 2 attackers in [hfo]")
-        config = dataclasses.replace(config, num_offense=config.num_offense - 1)
     report = behavior_report(
-        config, s.episodes, tuple(exp.env.teammates), s.seed, exp.device, down_one=s.down_one
+        exp.hfo_config(),
+        s.episodes,
+        tuple(exp.env.teammates),
+        s.seed,
+        exp.device,
+        down_one=s.down_one,
     )
     report.preset = exp.name
     stem = f"{exp.name}_down_one" if s.down_one else exp.name

@@ -7,6 +7,7 @@ behaviour report, the sanity bounds, Down One, studies).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -20,11 +21,19 @@ from envs.hfo.params import HFOConfig
 from envs.hfo.simulator import HFOSimulator
 from envs.hfo.state import Status, WorldState
 
-__all__ = ["CycleObserver", "PlayedEpisodes", "ScriptedMatch", "play_scripted"]
+__all__ = ["CycleObserver", "PlayedEpisodes", "ScriptedMatch", "down_one_config", "play_scripted"]
 
 #: ``observer(before, before_memory, after, after_memory)``, called after every cycle with the
 #: state and team memory before and after it (all ``[B]``).
 CycleObserver = Callable[[WorldState, TeamMemory, WorldState, TeamMemory], None]
+
+
+def down_one_config(config: HFOConfig) -> HFOConfig:
+    """The task of Down One, the team without role 0 (the ad hoc agent's place): one attacker
+    fewer; its players play roles 1, 2, ... (``first_role=1``)."""
+    if config.num_offense < 2:
+        raise ValueError(f"Down One needs at least 2 attackers, the task has {config.num_offense}")
+    return dataclasses.replace(config, num_offense=config.num_offense - 1)
 
 
 class ScriptedMatch:

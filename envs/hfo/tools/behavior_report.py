@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from envs.hfo.behaviors.match import PlayedEpisodes, play_scripted
+from envs.hfo.behaviors.match import PlayedEpisodes, down_one_config, play_scripted
 from envs.hfo.behaviors.offense import STYLES
 from envs.hfo.behaviors.team import ScriptedTeam, TeammateSpec
 from envs.hfo.params import HFOConfig
@@ -154,9 +154,11 @@ def behavior_report(
     down_one: bool = False,
 ) -> BehaviorReport:
     """Play ``episodes`` episodes of every type (all types share each batch) and summarise.
-    With ``down_one`` the ``config.num_offense`` attackers play roles 1, 2, ...: the team
-    without role 0, the ad hoc agent's place (Down One)."""
+    With ``down_one``, of the team without role 0, the ad hoc agent's place (Down One: one
+    attacker fewer, playing roles 1, 2, ...)."""
     config = HFOConfig.preset(preset) if isinstance(preset, str) else preset
+    if down_one:
+        config = down_one_config(config)
     team = ScriptedTeam(config, teammates, device=device, first_role=int(down_one))
     n_types = len(team.types)
     per_type: list[dict[str, list[torch.Tensor]]] = [{s: [] for s in STATS} for _ in range(n_types)]

@@ -20,6 +20,7 @@ import math
 import torch
 
 from envs.hfo.behaviors import STYLES, play_scripted
+from envs.hfo.behaviors.match import down_one_config
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig
 from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
@@ -79,7 +80,7 @@ def scoring_rates(
         "random": _play_agent(preset, "random", episodes, seed, device),
         "heuristic": _play_agent(preset, "heuristic", episodes, seed, device),
         "down_one": _play_scripted(
-            HFOConfig.preset(preset, num_offense=config.num_offense - 1),
+            down_one_config(config),
             episodes,
             seed,
             device,

@@ -213,13 +213,13 @@ def play_supports(
     of the all-scripted team (``scripted``) and of the team without role 0 (``down_one``),
     ``episodes`` each. ``pool`` maps a support's name to its style, or a type to its own
     names: ``{type: {name: style}}``."""
-    from envs.hfo.behaviors.match import play_scripted
+    from envs.hfo.behaviors.match import down_one_config, play_scripted
     from envs.hfo.params import HFOConfig
     from envs.hfo.responses import DESIGNED_RESPONSES
     from envs.hfo.state import Status
 
     config = HFOConfig.preset(preset)
-    down = dataclasses.replace(config, num_offense=config.num_offense - 1)
+    down = down_one_config(config)
     per_type = {t: pool[t] if isinstance(pool.get(t), Mapping) else pool for t in types}
     styles = {(t, s): style for t in types for s, style in per_type[t].items()}
     pairs = list(styles)

@@ -76,7 +76,7 @@ def write_report(
                 for e in range(episodes)
             ]
     entries = meta.get("types")  # the library's entries; the trials' types when they differ
-    own_types = meta.get("true_types", entries) is entries
+    own_types = "true_types" not in meta  # held-out evaluations name the trials' own types
     top_pick = top_pick_accuracy(by_name["plastic"]) if "plastic" in by_name and own_types else {}
     summary = {
         "meta": meta,

@@ -7,8 +7,7 @@ import time
 import torch
 from tqdm import tqdm
 
-from envs.hfo.behaviors.match import play_scripted
-from envs.hfo.params import HFOConfig
+from envs.hfo.behaviors.match import down_one_config, play_scripted
 from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.seeds import derive_seed
 from plastic_torch.app.stages.cache import PieceCache
@@ -38,8 +37,7 @@ def check_methods(methods) -> None:
 def down_one(exp: ExperimentConfig, spec: TaskSpec, trials: int, episodes: int) -> EvalResult:
     """The team without the ad hoc agent, all scripted: its players play roles 1, 2, ... (the
     agent's teammates; role 0 is the agent's place). ``[trials, episodes]`` scored."""
-    base = exp.hfo_config()
-    config = HFOConfig.from_dict({**exp.hfo, "num_offense": base.num_offense - 1}, where="hfo")
+    config = down_one_config(exp.hfo_config())
     seed = derive_seed(exp.seed, "eval.down_one")
     generator = torch.Generator().manual_seed(seed)
     types = torch.randint(0, len(exp.env.teammates), (trials,), generator=generator)
