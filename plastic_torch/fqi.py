@@ -279,11 +279,12 @@ def fitted_q_iteration(
     bar = trange(
         config.iterations, desc="fqi", disable=None if config.progress else True, leave=False
     )
+    taken = data.action[:, None]  # [N, 1]
+    q_sa = _evaluate(q, phi, encoded, chunk).gather(1, taken).squeeze(1)  # [N], Q_0(s, a)
     for it in bar:
         start = time.perf_counter()
         q_next = _evaluate(q, phi_next, encoded, chunk)  # [N, A]
         y = bellman_targets(q_next, data.reward, data.tau, data.done, data.legal_next, config.gamma)
-        q_sa = _evaluate(q, phi, encoded, chunk).gather(1, data.action[:, None]).squeeze(1)
         residual = (y - q_sa).square().mean().sqrt() if n else torch.zeros(())
 
         loss_sum = torch.zeros((), device=device)
@@ -299,7 +300,8 @@ def fitted_q_iteration(
                 loss_sum = loss_sum + loss
                 steps += 1
 
-        q_sa = _evaluate(q, phi, encoded, chunk).gather(1, data.action[:, None]).squeeze(1)
+        # Q_{k+1}(s, a): this iteration's mean_q and the next one's residual
+        q_sa = _evaluate(q, phi, encoded, chunk).gather(1, taken).squeeze(1)
         probe = masked_max(_evaluate(q, probe_states, False, chunk), probe_legal)[0]
         record = {
             "iteration": it,

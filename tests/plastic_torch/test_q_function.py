@@ -59,6 +59,28 @@ def test_visit_normalized_averages_instead_of_summing():
     assert float(q.q_values(x[:1])[0, 0]) == pytest.approx(3.0, abs=1e-5)  # the mean target
 
 
+@pytest.mark.parametrize("batch", [3, 600])  # 3 x 8 entries: the gather path; 600 x 8: dense
+def test_visit_normalized_update_is_the_mean_of_the_samples_steps(batch):
+    """Each weight moves by the mean of the steps of the batch samples whose tiles include it."""
+    table_size, num_actions, n = 64, 3, 8
+    g = torch.Generator().manual_seed(1)
+    weight = torch.randn(table_size, num_actions, generator=g)
+    tiles = torch.randint(0, table_size, (batch, n), generator=g)
+    actions = torch.randint(0, num_actions, (batch,), generator=g)
+    targets = torch.randn(batch, generator=g) * 10
+    q_sa = weight[tiles, actions[:, None]].sum(dim=1)  # [B]
+    steps = 0.3 / n * (targets - q_sa)  # [B]
+    total = torch.zeros(table_size, num_actions, dtype=torch.float64)
+    visits = torch.zeros(table_size, num_actions, dtype=torch.float64)
+    for b in range(batch):  # one sample at a time, a tile listed twice counts twice
+        for tile in tiles[b].tolist():
+            total[tile, actions[b]] += float(steps[b])
+            visits[tile, actions[b]] += 1
+    expected = weight.double() + total / visits.clamp(min=1)
+    cmac_update(weight, tiles, actions, targets, 0.3, visit_normalized=True)
+    torch.testing.assert_close(weight.double(), expected, rtol=1e-5, atol=1e-5)
+
+
 def test_cmac_update_returns_errors_before_the_step():
     weight = torch.zeros(10, 2)
     delta = cmac_update(weight, torch.tensor([[1, 2]]), torch.tensor([0]), torch.tensor([3.0]), 0.5)

@@ -16,6 +16,7 @@ from plastic_torch.collect import load_transitions
 from plastic_torch.contract import TaskSpec
 from plastic_torch.library import LibraryEntry, PolicyLibrary
 from plastic_torch.train import fit_policy, fit_teammate_model
+from plastic_torch.workers import make_pool
 
 __all__ = ["combined_subsets", "load_datasets", "run"]
 
@@ -47,35 +48,52 @@ def combined_subsets(exp: ExperimentConfig, datasets: list[TensorDict]) -> list[
     ]
 
 
+def _fit(job: dict) -> tuple[LibraryEntry, list[dict]]:
+    """One library entry (runs on a worker): ``{"exp", "spec", "name", "data"}`` -> the entry
+    (FQI policy, and for a teammate type its model) and FQI's history; the same on any worker."""
+    exp, spec, name, data = job["exp"], job["spec"], job["name"], job["data"]
+    started = time.perf_counter()
+    q, history = fit_policy(data, exp.q, exp.fqi, spec.num_actions)
+    model = None if name == "combined" else fit_teammate_model(data, exp.model, spec)
+    info = {"transitions": data.shape[0], "fqi_seconds": round(time.perf_counter() - started, 1)}
+    if model is not None:
+        info["bellman_residual"] = history[-1]["bellman_residual"] if history else None
+    return LibraryEntry(name, q, model, info), history
+
+
+def _log_history(writer, tag: str, history: list[dict]) -> None:
+    for record in history:
+        for key in ("bellman_residual", "mean_q", "probe_value", "fit_loss"):
+            writer.add_scalar(f"{tag}/{key}", record[key], record["iteration"])
+
+
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
-    """Fits the library into ``<run>/library`` and returns that folder."""
+    """Fits the library into ``<run>/library`` and returns that folder: each type's entry and
+    the combined policy are independent fits, run on the configured workers (the largest, the
+    combined, first)."""
     from torch.utils.tensorboard import SummaryWriter
 
     spec = task_spec(exp)
     with run_dir.stage(exp, "train", spec.env_version):
-        entries, datasets = [], load_datasets(exp, run_dir, spec)  # refused before any writing
+        datasets = load_datasets(exp, run_dir, spec)  # refused before any writing
+        jobs = [{"name": "combined", "data": torch.cat(combined_subsets(exp, datasets))}]
+        jobs += [{"name": t, "data": d} for t, d in zip(exp.env.teammates, datasets)]
+        del datasets
+        for job in jobs:
+            job |= {"exp": exp, "spec": spec}
         writer = SummaryWriter(str(run_dir.tensorboard("train")))
         writer.add_text("config", "```toml\n" + to_toml(exp) + "```")
-        for teammate, data in zip(exp.env.teammates, datasets):
-            started = time.perf_counter()
-            q, history = fit_policy(
-                data, exp.q, exp.fqi, spec.num_actions, writer=writer, tag=f"fqi/{teammate}"
-            )
-            model = fit_teammate_model(data, exp.model, spec)
-            info = {
-                "transitions": data.shape[0],
-                "fqi_seconds": round(time.perf_counter() - started, 1),
-                "bellman_residual": history[-1]["bellman_residual"] if history else None,
-            }
-            entries.append(LibraryEntry(teammate, q, model, info))
-            print(f"{teammate}: {data.shape[0]} transitions, fitted in {info['fqi_seconds']} s")
-        combined_data = torch.cat(combined_subsets(exp, datasets))
-        del datasets
-        q, _ = fit_policy(
-            combined_data, exp.q, exp.fqi, spec.num_actions, writer=writer, tag="fqi/combined"
-        )
-        combined = LibraryEntry("combined", q, None, {"transitions": combined_data.shape[0]})
-        library = PolicyLibrary(library_meta(exp, spec), entries, combined=combined)
+        entries: dict[str, LibraryEntry] = {}
+        with make_pool(exp.workers) as pool:
+            for job, (entry, history) in pool.run(_fit, jobs):
+                job.pop("data")  # free each type's data once its fit is back
+                entries[entry.name] = entry
+                _log_history(writer, f"fqi/{entry.name}", history)
+                seconds = entry.info["fqi_seconds"]
+                print(f"{entry.name}: {entry.info['transitions']} transitions, {seconds} s")
+        combined = entries.pop("combined")
+        ordered = [entries[t] for t in exp.env.teammates]
+        library = PolicyLibrary(library_meta(exp, spec), ordered, combined=combined)
         out = library.save(run_dir.library())
         writer.close()
     print(f"library of {len(library)} entries (+ combined): {out}")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 
 import pytest
 import torch
@@ -142,14 +141,16 @@ def test_worker_processes_run_every_item_with_one_thread_each():
 
 
 def test_processes_give_the_results_of_the_same_chunks_in_this_process(tmp_path, monkeypatch):
-    """Collection and evaluation on 2 worker processes equal 2 chunks played here, bit for bit."""
+    """Collection, training and evaluation on 2 worker processes equal the same work here:
+    the data and evaluation bit for bit, the library's weights to float rounding (the fits
+    here use torch's threads, the workers one thread each)."""
     from plastic_torch.app.stages import collect, train
     from plastic_torch.app.stages.methods import run_methods, trial_types
     from plastic_torch.app.task import load_library, task_spec
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "w.toml").write_text(CONFIG)
-    runs = {}
+    runs, libraries = {}, {}
     for backend in ("local", "processes"):
         exp = _experiment(
             tmp_path / "w.toml",
@@ -159,21 +160,28 @@ def test_processes_give_the_results_of_the_same_chunks_in_this_process(tmp_path,
         )
         run = RunDir.for_experiment(exp)
         collect.run(exp, run)
-        if backend == "local":
-            train.run(exp, run)
+        train.run(exp, run)
         spec = task_spec(exp)
-        library = load_library(exp, RunDir.for_experiment(exp).library(), spec)
+        libraries[backend] = load_library(exp, run.library(), spec)
+        library = libraries["local"]  # the same library for both evaluations
         types = trial_types(exp, 12, len(library))
         methods = ["plastic", "random"]
         runs[backend] = run_methods(exp, spec, library, library.names, methods, types, 2)
-        if backend == "local":  # the same library for both
-            shutil.copytree(run.library(), tmp_path / "runs" / "processes__0" / "library")
     for teammate in ("playmaker", "soloist"):
         local = load_transitions(tmp_path / "runs" / "local__0" / "data" / teammate)
         procs = load_transitions(tmp_path / "runs" / "processes__0" / "data" / teammate)
         assert (local == procs).all()
     for a, b in zip(runs["local"], runs["processes"], strict=True):
         assert torch.equal(a.scored, b.scored) and a.method == b.method
+    local, procs = libraries["local"], libraries["processes"]
+    assert procs.names == local.names == ["playmaker", "soloist"]
+    for x, y in zip(
+        [*local.entries.values(), local.combined], [*procs.entries.values(), procs.combined]
+    ):
+        assert x.name == y.name and x.info["transitions"] == y.info["transitions"]
+        torch.testing.assert_close(x.q.state_dict(), y.q.state_dict(), rtol=1e-4, atol=1e-3)
+        if x.model is not None:
+            torch.testing.assert_close(x.model.state_dict(), y.model.state_dict())
     # the chunks, not the workers, decide the results: one worker playing 2 chunks
     exp = _experiment(tmp_path / "w.toml", "name='local'", "workers.chunks=2")
     assert (exp.workers.num_workers, exp.workers.chunk_count) == (1, 2)
