@@ -41,7 +41,12 @@ FLAGS: dict[str, dict[str, str]] = {
         "--cross-play-episodes": "crossplay.episodes",
         "--results": "evaluate.results",
     },
-    "heldout": {**_COMMON, **_EVALUATE, "--heldout-types": "heldout.types"},
+    "heldout": {
+        **_COMMON,
+        **_EVALUATE,
+        "--heldout-types": "heldout.types",
+        "--cross-play-episodes": "crossplay.episodes",  # the oracle's cells
+    },
     "capacity": {
         **_COMMON,
         "--capacities": "capacity.capacities",

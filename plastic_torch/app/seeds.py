@@ -21,6 +21,7 @@ collecting a subset of the types (``--types``) gives each type the data of a ful
 | ``crossplay.env`` | chunk c | the environments of chunk c of the cross-play rows |
 | ``crossplay.random_agent`` | | the random-legal reference row |
 | ``heldout.styles`` | | the sampled held-out styles |
+| ``heldout.fixed`` | chunk c | the environments of chunk c of the fixed library policies' rows |
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ STREAMS: dict[str, Callable[..., int]] = {
     "crossplay.env": lambda seed, chunk: seed + 3 + 7919 * chunk,
     "crossplay.random_agent": lambda seed: seed + 11,
     "heldout.styles": lambda seed: seed + 5,
+    "heldout.fixed": lambda seed, chunk: seed + 13 + 7919 * chunk,
 }
 
 

@@ -22,7 +22,7 @@ from plastic_torch.library import PolicyLibrary
 from plastic_torch.q_function import masked_max
 from plastic_torch.workers import chunk_slices, make_pool
 
-__all__ = ["actors", "run"]
+__all__ = ["actors", "play_rows", "run"]
 
 
 def actors(exp: ExperimentConfig, spec: TaskSpec, library: PolicyLibrary) -> dict[str, Callable]:
@@ -42,16 +42,20 @@ def actors(exp: ExperimentConfig, spec: TaskSpec, library: PolicyLibrary) -> dic
     return rows
 
 
-def _rows(job: dict) -> CrossPlayResult:
-    """Some rows of the cross-play matrix (runs on a worker)."""
+def play_rows(job: dict) -> CrossPlayResult:
+    """Some rows of a cross-play matrix (runs on a worker): ``job["rows"]`` (names of
+    :func:`actors`) with the library's types, or with ``job["teammates"]`` (any teams the env
+    takes) named ``job["columns"]``; seeded by stream ``job["stream"]`` (default
+    ``crossplay.env``) and the chunk."""
     exp, spec, library = job["exp"], job["spec"], job["library"]
     every = actors(exp, spec, library)
+    teammates = job.get("teammates", library.names)
     return cross_play(
-        env_factory(exp, library.names),
+        env_factory(exp, teammates),
         {row: every[row] for row in job["rows"]},
-        library.names,
+        job.get("columns", library.names),
         episodes=job["episodes"],
-        seed=derive_seed(exp.seed, "crossplay.env", job["chunk"]),
+        seed=derive_seed(exp.seed, job.get("stream", "crossplay.env"), job["chunk"]),
         spec=spec,
         progress=job.get("progress"),
     )
@@ -90,7 +94,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         ):
             for job in todo:
                 job["progress"] = bar.update if local else None
-            for job, part in pool.run(_rows, todo):
+            for job, part in pool.run(play_rows, todo):
                 parts[job["chunk"]] = part
                 cache.put(f"rows__{job['chunk']}", keys[job["chunk"]], part)
                 if not local:

@@ -4,6 +4,10 @@
   was trained with them), with the whole library;
 * ``leave_one_out``: the trials' types are the library's, but each trial's library lacks its
   own type's entry (``allowed``), and its combined policy was fitted without that type.
+
+Each also plays every fixed library policy with every held-out team (``[crossplay] episodes``
+per cell) and reports each method's regret to the best of them (``oracle.{md,json}``,
+:mod:`plastic_torch.app.reports.oracle`).
 """
 
 from __future__ import annotations
@@ -17,20 +21,23 @@ import torch
 from envs.hfo.behaviors import sample_teams
 from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.reports.evaluation import write_report
+from plastic_torch.app.reports.oracle import write_oracle_report
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import derive_seed
+from plastic_torch.app.stages.crossplay import play_rows
 from plastic_torch.app.stages.evaluate import eval_meta
 from plastic_torch.app.stages.methods import run_methods, trial_types
-from plastic_torch.app.stages.train import combined_subsets, load_datasets
+from plastic_torch.app.stages.train import combined_subsets, fit_entry, load_datasets
 from plastic_torch.app.task import env_factory, library_meta, load_library, task_spec
 from plastic_torch.contract import TaskSpec
+from plastic_torch.crossplay import CrossPlayResult
 from plastic_torch.evaluate import run_trials
 from plastic_torch.files import check_writable
-from plastic_torch.library import LibraryEntry, PolicyLibrary
+from plastic_torch.library import PolicyLibrary
 from plastic_torch.selectors import FixedSelector
-from plastic_torch.train import fit_policy
+from plastic_torch.workers import chunk_slices, make_pool
 
-__all__ = ["leave_one_out_combined", "run"]
+__all__ = ["fixed_policy_rates", "leave_one_out_combined", "run"]
 
 SAMPLED_METHODS = ("plastic", "combined", "bandit", "random")
 LEAVE_ONE_OUT_METHODS = ("plastic", "bandit", "random")  # + the leave-one-out combined
@@ -43,16 +50,50 @@ def leave_one_out_combined(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpe
     if (folder / "manifest.json").exists():
         return load_library(exp, folder, spec)
     subsets = combined_subsets(exp, load_datasets(exp, run_dir, spec))
-    entries = []
-    for k, left_out in enumerate(exp.env.teammates):
-        started = time.perf_counter()
-        data = torch.cat([d for i, d in enumerate(subsets) if i != k])
-        q, _ = fit_policy(data, exp.q, exp.fqi, spec.num_actions)
-        entries.append(LibraryEntry(left_out, q, None, {"transitions": data.shape[0]}))
-        print(f"combined without {left_out}: fitted in {time.perf_counter() - started:.0f} s")
+    jobs = [
+        {"exp": exp, "spec": spec, "name": left_out, "model": False}
+        | {"data": torch.cat([d for i, d in enumerate(subsets) if i != k])}
+        for k, left_out in enumerate(exp.env.teammates)
+    ]
+    del subsets
+    fitted = {}
+    with make_pool(exp.workers) as pool:
+        for job, (entry, _) in pool.run(fit_entry, jobs):
+            job.pop("data")
+            fitted[entry.name] = entry
+            print(f"combined without {entry.name}: fitted in {entry.info['fqi_seconds']} s")
+    entries = [fitted[t] for t in exp.env.teammates]
     library = PolicyLibrary(library_meta(exp, spec), entries)
     library.save(folder)
     return library
+
+
+def fixed_policy_rates(
+    exp: ExperimentConfig,
+    spec: TaskSpec,
+    library: PolicyLibrary,
+    teammates: list,
+    columns: list[str],
+) -> CrossPlayResult:
+    """Each library policy (rows) with each of ``teammates`` (columns named ``columns``),
+    ``[crossplay] episodes`` per cell, the rows in ``[workers] chunks`` chunks."""
+    names = library.names
+    slices = chunk_slices(len(names), exp.workers.chunk_count)
+    jobs = [
+        {"exp": exp, "spec": spec, "library": library, "rows": names[part], "chunk": c}
+        | {"teammates": teammates, "columns": columns, "stream": "heldout.fixed"}
+        | {"episodes": exp.crossplay.episodes}
+        for c, part in enumerate(slices)
+    ]
+    with make_pool(exp.workers) as pool:
+        parts = {job["chunk"]: part for job, part in pool.run(play_rows, jobs)}
+    parts = [parts[c] for c in range(len(slices))]
+    return CrossPlayResult(
+        [row for p in parts for row in p.rows],
+        columns,
+        torch.cat([p.goals for p in parts]),
+        torch.cat([p.episodes for p in parts]),
+    )
 
 
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
@@ -92,8 +133,11 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             f"({time.perf_counter() - started:.0f} s)"
         )
         loo.insert(1, combined)
+        print("== fixed library policies with the held-out teams (the oracle) ==")
+        held_out = [f"sampled team {k}" for k in range(len(styles))]
+        fixed_sampled = fixed_policy_rates(exp, spec, library, styles, held_out)
+        fixed_loo = fixed_policy_rates(exp, spec, library, library.names, library.names)
     styles_meta = [asdict(s) for s in styles]
-    held_out = [f"sampled team {k}" for k in range(len(styles))]
     meta = eval_meta(
         exp,
         run_dir,
@@ -104,7 +148,11 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         true_types=held_out,
     )
     write_report(sampled, root / "heldout_sampled", None, meta)
+    write_oracle_report(fixed_sampled, sampled, root / "heldout_sampled", "Sampled teams")
     meta = eval_meta(exp, run_dir, record, held_out="leave_one_out", types=library.names)
     write_report(loo, root / "heldout_leave_one_out", None, meta)
+    title = "Leave one type out"
+    out = root / "heldout_leave_one_out"
+    write_oracle_report(fixed_loo, loo, out, title, allowed=~torch.eye(len(library), dtype=bool))
     print(f"tables:  {root}/heldout_{{sampled,leave_one_out}}/table.md")
     return root

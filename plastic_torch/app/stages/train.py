@@ -18,7 +18,7 @@ from plastic_torch.library import LibraryEntry, PolicyLibrary
 from plastic_torch.train import fit_policy, fit_teammate_model
 from plastic_torch.workers import make_pool
 
-__all__ = ["combined_subsets", "load_datasets", "run"]
+__all__ = ["combined_subsets", "fit_entry", "load_datasets", "run"]
 
 
 def load_datasets(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec) -> list[TensorDict]:
@@ -48,13 +48,14 @@ def combined_subsets(exp: ExperimentConfig, datasets: list[TensorDict]) -> list[
     ]
 
 
-def _fit(job: dict) -> tuple[LibraryEntry, list[dict]]:
-    """One library entry (runs on a worker): ``{"exp", "spec", "name", "data"}`` -> the entry
-    (FQI policy, and for a teammate type its model) and FQI's history; the same on any worker."""
+def fit_entry(job: dict) -> tuple[LibraryEntry, list[dict]]:
+    """One library entry (runs on a worker): ``{"exp", "spec", "name", "data", "model"}`` ->
+    the entry (FQI policy, and its teammate model when ``model``) and FQI's history; the same
+    on any worker."""
     exp, spec, name, data = job["exp"], job["spec"], job["name"], job["data"]
     started = time.perf_counter()
     q, history = fit_policy(data, exp.q, exp.fqi, spec.num_actions)
-    model = None if name == "combined" else fit_teammate_model(data, exp.model, spec)
+    model = fit_teammate_model(data, exp.model, spec) if job["model"] else None
     info = {"transitions": data.shape[0], "fqi_seconds": round(time.perf_counter() - started, 1)}
     if model is not None:
         info["bellman_residual"] = history[-1]["bellman_residual"] if history else None
@@ -76,8 +77,10 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     spec = task_spec(exp)
     with run_dir.stage(exp, "train", spec.env_version):
         datasets = load_datasets(exp, run_dir, spec)  # refused before any writing
-        jobs = [{"name": "combined", "data": torch.cat(combined_subsets(exp, datasets))}]
-        jobs += [{"name": t, "data": d} for t, d in zip(exp.env.teammates, datasets)]
+        combined_data = torch.cat(combined_subsets(exp, datasets))
+        jobs = [{"name": "combined", "data": combined_data, "model": False}]
+        jobs += [{"name": t, "data": d, "model": True} for t, d in zip(exp.env.teammates, datasets)]
+        del combined_data
         del datasets
         for job in jobs:
             job |= {"exp": exp, "spec": spec}
@@ -85,7 +88,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         writer.add_text("config", "```toml\n" + to_toml(exp) + "```")
         entries: dict[str, LibraryEntry] = {}
         with make_pool(exp.workers) as pool:
-            for job, (entry, history) in pool.run(_fit, jobs):
+            for job, (entry, history) in pool.run(fit_entry, jobs):
                 job.pop("data")  # free each type's data once its fit is back
                 entries[entry.name] = entry
                 _log_history(writer, f"fqi/{entry.name}", history)

@@ -190,6 +190,8 @@ def test_collect_train_and_load_the_library(tmp_path):
             "2",
             "--heldout-types",
             "3",
+            "--cross-play-episodes",
+            "10",
         ],
         tmp_path,
     )
@@ -201,6 +203,18 @@ def test_collect_train_and_load_the_library(tmp_path):
     sampled = json.loads((results / "heldout_sampled" / "results.json").read_text())
     held_styles = sampled["meta"]["styles"]
     assert len(held_styles) == 3 and all("shoot_range" in s["roles"][0] for s in held_styles)
+    # the oracle: each fixed library policy with each held-out team, the regret to the best
+    oracle = json.loads((results / "heldout_sampled" / "oracle.json").read_text())
+    fixed = oracle["fixed_policies"]
+    assert fixed["rows"] == ["playmaker", "soloist"] and len(fixed["columns"]) == 3
+    assert fixed["episodes"] == [[10] * 3] * 2  # [crossplay] episodes per cell
+    assert [t["oracle"] for t in oracle["teams"]] == [max(c) for c in zip(*fixed["fraction"])]
+    assert set(oracle["methods"]) == {"plastic", "combined", "bandit", "random"}
+    loo_oracle = json.loads((results / "heldout_leave_one_out" / "oracle.json").read_text())
+    own = loo_oracle["fixed_policies"]["fraction"]  # [policy, type]: a type's own is shut out
+    assert [t["oracle"] for t in loo_oracle["teams"]] == [own[1][0], own[0][1]]
+    assert [t["best_policy"] for t in loo_oracle["teams"]] == ["soloist", "playmaker"]
+    assert "regret" in (results / "heldout_leave_one_out" / "oracle.md").read_text()
     loo = PolicyLibrary.load(tmp_path / "runs" / "t__0" / "library_loo")
     assert loo.names == ["playmaker", "soloist"]
     assert [e.info["transitions"] for e in loo.entries.values()] == [
