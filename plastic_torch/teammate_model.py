@@ -39,6 +39,10 @@ CDIST_MODES = (
     "use_mm_for_euclid_dist_if_necessary",
     "use_mm_for_euclid_dist",
 )
+#: ``use_mm_for_euclid_dist`` scores blocks of stored rows: at least 2,048 rows, and up to
+#: 2**19 scores (2 MB, in cache) per block; for 500 queries 6x faster than one block of 65,536
+MATMUL_BLOCK = 2048
+MATMUL_SCORES = 2**19
 
 
 @dataclass
@@ -61,7 +65,9 @@ class TeammateModelConfig:
     neighbors: int = 1
     """k nearest stored states averaged into the prediction (the paper: 1)."""
     compute_mode: str = "donot_use_mm_for_euclid_dist"
-    """torch.cdist mode; the default is exact per pair, so any chunk size gives the same result."""
+    """torch.cdist mode; the default is exact per pair, so any chunk size gives the same result.
+    ``use_mm_for_euclid_dist`` ranks the stored rows by one matmul per block instead (fast; the
+    distance returned is then computed exactly for the chosen row)."""
 
     def __post_init__(self) -> None:
         self.validate()
@@ -265,6 +271,8 @@ class NearestNeighborModel(nn.Module):
         """
         self._check_query(s)
         s = s.to(self.states.device, self.states.dtype)
+        if self.config.compute_mode == "use_mm_for_euclid_dist":
+            return self._nearest_by_matmul(s)
         best_dist = torch.full((s.shape[0],), float("inf"), device=s.device)  # [B]
         best_idx = torch.zeros(s.shape[0], dtype=torch.int64, device=s.device)  # [B]
         step = self.config.chunk_size
@@ -277,6 +285,33 @@ class NearestNeighborModel(nn.Module):
             best_dist = torch.where(better, dist, best_dist)
             best_idx = torch.where(better, idx + start, best_idx)
         return best_idx, best_dist
+
+    def _nearest_by_matmul(self, s: Tensor) -> tuple[Tensor, Tensor]:
+        """``nearest`` by ``|y|^2 - 2 s.y`` (|s - y|^2 less the query's own |s|^2, which does
+        not change the argmin): one matmul and one min per block of stored rows, blocks small
+        enough to stay in cache, then the exact distance to the chosen row. Float rounding of
+        the matmul can swap two rows whose distances differ by about 1e-6 of |y|^2."""
+        norms = self._store_norms()  # [M]
+        best_score = torch.full((s.shape[0],), float("inf"), device=s.device)  # [B]
+        best_idx = torch.zeros(s.shape[0], dtype=torch.int64, device=s.device)  # [B]
+        rows = max(MATMUL_BLOCK, MATMUL_SCORES // max(1, s.shape[0]))  # stored rows per block
+        step = min(self.config.chunk_size, rows)
+        for start in range(0, len(self), step):
+            block = self.states[start : start + step]  # [C, D]
+            score = torch.addmm(norms[None, start : start + step], s, block.T, alpha=-2)  # [B, C]
+            low, idx = score.min(dim=1)
+            better = low < best_score  # strict: earlier blocks win ties, like one argmin
+            best_score = torch.where(better, low, best_score)
+            best_idx = torch.where(better, idx + start, best_idx)
+        return best_idx, (s - self.states[best_idx]).norm(dim=1)
+
+    def _store_norms(self) -> Tensor:
+        """|y|^2 [M] of the stored states, recomputed whenever the store changes."""
+        key = (self.states.data_ptr(), self.states._version, self.states.shape, self.states.device)
+        if getattr(self, "_norms_key", None) != key:
+            self._norms = self.states.square().sum(dim=1)
+            self._norms_key = key
+        return self._norms
 
     @torch.no_grad()
     def nearest_k(self, s: Tensor, k: int) -> tuple[Tensor, Tensor]:

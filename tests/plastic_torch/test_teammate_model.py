@@ -26,8 +26,9 @@ def queries(b=64, d=4, seed=1):
     return torch.randn(b, d, generator=torch.Generator().manual_seed(seed))
 
 
-def test_nearest_matches_a_brute_force_loop():
-    model = random_model(chunk_size=37)
+@pytest.mark.parametrize("mode", ["donot_use_mm_for_euclid_dist", "use_mm_for_euclid_dist"])
+def test_nearest_matches_a_brute_force_loop(mode):
+    model = random_model(chunk_size=37, compute_mode=mode)
     s = queries()
     index, dist = model.nearest(s)
     stored = model.states.tolist()
@@ -49,11 +50,32 @@ def test_chunked_search_equals_one_big_cdist(chunk):
     assert torch.equal(got_dist, dist)
 
 
-def test_ties_go_to_the_lowest_index_across_chunks():
+@pytest.mark.parametrize("mode", ["donot_use_mm_for_euclid_dist", "use_mm_for_euclid_dist"])
+@pytest.mark.parametrize("chunk", [1, 3])
+def test_ties_go_to_the_lowest_index_across_chunks(mode, chunk):
     s = torch.tensor([[0.0], [1.0], [0.0], [1.0]])
-    model = NearestNeighborModel(1, IS_ANGLE, TeammateModelConfig(chunk_size=1))
+    model = NearestNeighborModel(
+        1, IS_ANGLE, TeammateModelConfig(chunk_size=chunk, compute_mode=mode)
+    )
     model.fit(s, torch.zeros(4, 3), torch.zeros(4, 3))
     assert model.nearest(torch.tensor([[0.1], [0.9]]))[0].tolist() == [0, 1]
+
+
+def test_the_matmul_search_follows_a_new_or_loaded_store():
+    """The stored rows' norms are cached; a refit or a loaded state_dict replaces them."""
+    config = TeammateModelConfig(compute_mode="use_mm_for_euclid_dist")
+    model = NearestNeighborModel(1, IS_ANGLE, config)
+    zeros = torch.zeros(2, 3)
+    model.fit(torch.tensor([[0.0], [10.0]]), zeros, zeros)
+    assert model.nearest(torch.tensor([[9.0]]))[0].tolist() == [1]
+    model.fit(torch.tensor([[10.0], [0.0]]), zeros, zeros)
+    assert model.nearest(torch.tensor([[9.0]]))[0].tolist() == [0]
+    other = NearestNeighborModel(1, IS_ANGLE, config).fit(
+        torch.tensor([[0.0], [8.0]]), zeros, zeros
+    )
+    model.load_state_dict(other.state_dict())  # copied into the same buffers
+    index, dist = model.nearest(torch.tensor([[9.0]]))
+    assert index.tolist() == [1] and dist.tolist() == [1.0]  # the distance is exact
 
 
 def test_likelihood_by_hand_with_an_angle_wrapping_across_180():
