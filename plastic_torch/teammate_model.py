@@ -40,7 +40,8 @@ CDIST_MODES = (
     "use_mm_for_euclid_dist",
 )
 #: ``use_mm_for_euclid_dist`` scores blocks of stored rows: at least 2,048 rows, and up to
-#: 2**19 scores (2 MB, in cache) per block; for 500 queries 6x faster than one block of 65,536
+#: 2**19 scores (2 MB, in cache) per block; 500 queries against 50,000 rows: 2.6x faster than
+#: one ``cdist`` in the same mode (docs/performance.md)
 MATMUL_BLOCK = 2048
 MATMUL_SCORES = 2**19
 
