@@ -25,10 +25,10 @@ from plastic_torch.tile_coding import TileCoder, TileCodingConfig
 
 HEADS = ("linear", "mlp")
 DEFAULT_LR = {"linear": 0.1, "mlp": 1e-3}  # CMAC step size; Adam learning rate
-#: cmac_update works on the whole weight table once a batch touches at least 1/3 of its size
-#: in entries (B x n_active): three passes over the table then cost less than a gather per
-#: entry (measured crossover near B = 4096 with 320 active tiles and 2**18 x 13 weights)
-DENSE_UPDATE_RATIO = 3
+#: cmac_update works on the whole weight table once a batch has at least 1 / DENSE_UPDATE_RATIO
+#: as many entries (B x n_active) as the table has weights: then a few passes over the table
+#: cost less than a gather per entry (scripts/bench_learners.py, docs/performance.md)
+DENSE_UPDATE_RATIO = 1
 
 
 @dataclass

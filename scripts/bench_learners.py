@@ -1,0 +1,111 @@
+"""The learners' hot paths, each form against the other, alternately in one process.
+
+- ``cmac``: the visit-normalised CMAC step's two paths (``cmac_update``): gathering each entry's
+  visit count, against whole-table passes (``index_add_`` of the steps, ``bincount`` of the
+  visits), at several batch sizes; ``DENSE_UPDATE_RATIO`` picks between them.
+- ``nearest``: the teammate models' nearest stored state, one ``torch.cdist`` in
+  ``use_mm_for_euclid_dist`` mode and a ``min`` against the model's blocked matmul form.
+
+Synthetic inputs (uniform states, their CMAC tiles); medians of ``--rounds`` alternating rounds.
+Usage::
+
+    PYTHONPATH=. python scripts/bench_learners.py [--rounds 5] [--threads 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import torch
+
+from plastic_torch import q_function
+from plastic_torch.q_function import QConfig, cmac_update
+from plastic_torch.teammate_model import NearestNeighborModel, TeammateModelConfig
+
+
+def _alternate(forms: dict[str, Callable[[], object]], rounds: int, repeat: int) -> dict:
+    """Median milliseconds per call of each form, the forms alternating round by round."""
+    times: dict[str, list[float]] = {name: [] for name in forms}
+    for _ in range(rounds):
+        for name, fn in forms.items():
+            start = time.perf_counter()
+            for _ in range(repeat):
+                fn()
+            times[name].append((time.perf_counter() - start) / repeat * 1000)
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
+def _with_ratio(ratio: float, fn: Callable[[], object]) -> Callable[[], object]:
+    def run():
+        saved, q_function.DENSE_UPDATE_RATIO = q_function.DENSE_UPDATE_RATIO, ratio
+        try:
+            return fn()
+        finally:
+            q_function.DENSE_UPDATE_RATIO = saved
+
+    return run
+
+
+def bench_cmac(rounds: int, features: int = 20, actions: int = 13) -> None:
+    g = torch.Generator().manual_seed(0)
+    q = QConfig().build(features, actions)
+    weight = q.weight.data
+    for batch in (1024, 4096, 16384):
+        tiles = q.encode(torch.rand(batch, features, generator=g) * 2 - 1)  # [B, n]
+        acts = torch.randint(0, actions, (batch,), generator=g)
+        targets = torch.randn(batch, generator=g) * 100
+
+        def step(tiles=tiles, acts=acts, targets=targets):
+            return cmac_update(weight, tiles, acts, targets, 0.1, visit_normalized=True)
+
+        ms = _alternate(
+            {"gather": _with_ratio(0.0, step), "whole-table": _with_ratio(float("inf"), step)},
+            rounds,
+            repeat=5,
+        )
+        entries = batch * tiles.shape[1]
+        print(
+            f"cmac B={batch:5d} ({entries / weight.numel():.2f} of the table's entries): "
+            f"gather {ms['gather']:.1f} ms, whole-table {ms['whole-table']:.1f} ms"
+        )
+
+
+def bench_nearest(rounds: int, stored: int = 50_000, dim: int = 14) -> None:
+    g = torch.Generator().manual_seed(0)
+    states, teammates = torch.rand(stored, dim, generator=g), torch.rand(stored, 3, generator=g)
+    config = TeammateModelConfig(chunk_size=65536, compute_mode="use_mm_for_euclid_dist")
+    model = NearestNeighborModel(dim, torch.zeros(3, dtype=torch.bool), config)
+    model.fit(states, teammates, teammates)
+    for queries in (100, 500, 1000):
+        s = torch.rand(queries, dim, generator=g)
+
+        def by_cdist(s=s):
+            return torch.cdist(s, model.states, compute_mode="use_mm_for_euclid_dist").min(dim=1)
+
+        def by_matmul(s=s):
+            return model.nearest(s)
+
+        ms = _alternate({"cdist": by_cdist, "matmul": by_matmul}, rounds, 5)
+        same = torch.equal(by_cdist()[1], model.nearest(s)[0])
+        print(
+            f"nearest {queries:4d} queries x {stored} stored: cdist {ms['cdist']:.1f} ms, "
+            f"matmul {ms['matmul']:.1f} ms ({ms['cdist'] / ms['matmul']:.2f}x), "
+            f"same rows: {same}"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    bench_cmac(args.rounds)
+    bench_nearest(args.rounds)
+
+
+if __name__ == "__main__":
+    main()
