@@ -76,7 +76,8 @@ def write_report(
                 for e in range(episodes)
             ]
     entries = meta.get("types")  # the library's entries; the trials' types when they differ
-    own_types = "true_types" not in meta  # held-out evaluations name the trials' own types
+    # held-out evaluations (sampled teams, or each trial's own entry left out): no top pick
+    own_types = "true_types" not in meta and "held_out" not in meta
     top_pick = top_pick_accuracy(by_name["plastic"]) if "plastic" in by_name and own_types else {}
     summary = {
         "meta": meta,

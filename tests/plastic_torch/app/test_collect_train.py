@@ -200,6 +200,8 @@ def test_collect_train_and_load_the_library(tmp_path):
         held = json.loads((results / setting / "results.json").read_text())
         assert set(held["fraction"]) == {"plastic", "combined", "bandit", "random"}
         assert held["meta"]["held_out"] == setting.removeprefix("heldout_")
+        assert held["plastic_top_pick"] == {}  # the true type is not in the trial's library
+        assert "top pick" not in (results / setting / "table.md").read_text()
     sampled = json.loads((results / "heldout_sampled" / "results.json").read_text())
     held_styles = sampled["meta"]["styles"]
     assert len(held_styles) == 3 and all("shoot_range" in s["roles"][0] for s in held_styles)
