@@ -78,19 +78,23 @@ def write_report(
     entries = meta.get("types")  # the library's entries; the trials' types when they differ
     # held-out evaluations (sampled teams, or each trial's own entry left out): no top pick
     own_types = "true_types" not in meta and "held_out" not in meta
-    top_pick = top_pick_accuracy(by_name["plastic"]) if "plastic" in by_name and own_types else {}
+    # every method that keeps beliefs over the entries (plastic, bayes, registered variants)
+    top_picks = {r.method: top_pick_accuracy(r) for r in results if own_types}
+    top_picks = {m: picks for m, picks in top_picks.items() if picks}
+    top_pick = top_picks.get("plastic", {})
     summary = {
         "meta": meta,
         "paper": PAPER.get(preset),
         "p_values_plastic_vs": tests,
         "plastic_top_pick": {str(e): v for e, v in top_pick.items()},
+        "top_pick": {m: {str(e): v for e, v in picks.items()} for m, picks in top_picks.items()},
         "fraction": {r.method: r.fraction.tolist() for r in results},
         "stderr": {r.method: r.stderr.tolist() for r in results},
     }
     # every file whole or not at all (earlier results stay until replaced)
     atomic_write_text(out / "results.csv", csv_text.getvalue())
     atomic_write_text(out / "results.json", json.dumps(summary, indent=1))
-    atomic_write_text(out / "table.md", _table(results, tests, preset, meta, top_pick))
+    atomic_write_text(out / "table.md", _table(results, tests, preset, meta, top_picks))
     _figure(results, out / "fraction_scored.png", preset, meta)
     if "plastic" in by_name and by_name["plastic"].beliefs is not None:
         _beliefs(by_name["plastic"], out / "beliefs.png", entries, meta.get("true_types", entries))
@@ -132,7 +136,7 @@ def _title(preset: str | None, meta: dict) -> str:
     return f"preset `{preset}`"
 
 
-def _table(results, tests, preset, meta, top_pick) -> str:
+def _table(results, tests, preset, meta, top_picks) -> str:
     episodes = results[0].scored.shape[1]
     marks = [e for e in (1, 2, 5, 10, 25, 100) if e <= episodes]
     head = ["method", *(f"episode {e}" for e in marks), "mean", "PLASTIC better at p<0.01"]
@@ -157,9 +161,10 @@ def _table(results, tests, preset, meta, top_pick) -> str:
             better = f"{wins} of {episodes} episodes"
         rows.append([r.method, *cells, f"{r.fraction.mean():.3f}", better])
     lines.append(markdown_table(head, rows).rstrip("\n"))
-    if top_pick:
+    for method, top_pick in top_picks.items():
         picks = ", ".join(f"{v:.3f} after episode {e}" for e, v in top_pick.items())
-        lines += ["", f"PLASTIC's top pick is the true type in a fraction of trials: {picks}."]
+        who = "PLASTIC" if method == "plastic" else f"`{method}`"
+        lines += ["", f"{who}'s top pick is the true type in a fraction of trials: {picks}."]
     paper = PAPER.get(preset)
     if paper:
         lines += ["", "The paper (its simulator and RoboCup teams, not ours):", ""]

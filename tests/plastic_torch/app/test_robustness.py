@@ -216,6 +216,16 @@ def test_the_report_gives_plastics_top_pick_accuracy_by_hand(tmp_path):
         "5": 0.75,
     }
     assert "0.500 after episode 1, 0.750 after episode 5" in (out / "table.md").read_text()
+    # any method that keeps beliefs gets its line; one without (random) does not
+    bayes = EvalResult("bayes", scored, result.true_types, beliefs.flip(-1))  # always wrong
+    random = EvalResult("random", scored, result.true_types)
+    out = write_report([result, bayes, random], tmp_path / "all", "limited", {"trials": 4})
+    summary = json.loads((out / "results.json").read_text())
+    assert summary["top_pick"] == {
+        "plastic": {"1": 0.5, "5": 0.75},
+        "bayes": {"1": 0.5, "5": 0.25},  # from the flipped beliefs
+    }
+    assert "`bayes`'s top pick is the true type" in (out / "table.md").read_text()
     meta = {"types": ["a", "b"], "true_types": ["x", "y"]}  # held-out types: no top pick
     held = write_report([result], tmp_path / "held", None, meta)
     assert json.loads((held / "results.json").read_text())["plastic_top_pick"] == {}
