@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -11,7 +12,8 @@ from tensordict import TensorDict
 from plastic_torch.app.config import ExperimentConfig, to_toml
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import derive_seed
-from plastic_torch.app.task import data_inputs, library_meta, task_spec
+from plastic_torch.app.stages.cache import PieceCache
+from plastic_torch.app.task import data_inputs, library_inputs, library_meta, task_spec
 from plastic_torch.collect import load_transitions
 from plastic_torch.contract import TaskSpec
 from plastic_torch.library import LibraryEntry, PolicyLibrary
@@ -71,7 +73,8 @@ def _log_history(writer, tag: str, history: list[dict]) -> None:
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     """Fits the library into ``<run>/library`` and returns that folder: each type's entry and
     the combined policy are independent fits, run on the configured workers (the largest, the
-    combined, first)."""
+    combined, first). Each finished fit is kept in ``<run>/.pieces/train/`` with the inputs it
+    was made from, so an interrupted training fits only what it had not finished."""
     from torch.utils.tensorboard import SummaryWriter
 
     spec = task_spec(exp)
@@ -84,12 +87,20 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         del datasets
         for job in jobs:
             job |= {"exp": exp, "spec": spec}
+        cache = PieceCache(run_dir.root / ".pieces" / "train")
+        key = {"library": library_inputs(exp, spec), "env_version": spec.env_version}
         writer = SummaryWriter(str(run_dir.tensorboard("train")))
         writer.add_text("config", "```toml\n" + to_toml(exp) + "```")
         entries: dict[str, LibraryEntry] = {}
+        for job in jobs:
+            if (found := cache.get(job["name"], key)) is not None:
+                entries[job["name"]] = found[0]
+                print(f"{job['name']}: fitted before, kept ({cache.folder})")
+        todo = [job for job in jobs if job["name"] not in entries]
         with make_pool(exp.workers) as pool:
-            for job, (entry, history) in pool.run(fit_entry, jobs):
+            for job, (entry, history) in pool.run(fit_entry, todo):
                 job.pop("data")  # free each type's data once its fit is back
+                cache.put(entry.name, key, (entry, history))
                 entries[entry.name] = entry
                 _log_history(writer, f"fqi/{entry.name}", history)
                 seconds = entry.info["fqi_seconds"]
@@ -99,5 +110,6 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         library = PolicyLibrary(library_meta(exp, spec), ordered, combined=combined)
         out = library.save(run_dir.library())
         writer.close()
+        shutil.rmtree(cache.folder, ignore_errors=True)  # the library holds them now
     print(f"library of {len(library)} entries (+ combined): {out}")
     return out

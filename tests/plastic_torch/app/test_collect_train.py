@@ -270,3 +270,43 @@ def test_evaluate_and_crossplay_killed_and_resumed_give_the_uninterrupted_result
             assert a["fraction"] == b["fraction"]
         else:
             assert a["goals"] == b["goals"] and a["episodes"] == b["episodes"]
+
+
+def test_an_interrupted_training_fits_only_what_it_had_not_finished(tmp_path, monkeypatch):
+    """The fits that came back before a crash are kept with their inputs; the rerun fits the
+    rest, gives the library an uninterrupted run gives, and then drops the kept pieces."""
+    from plastic_torch.app.config import load_experiment
+    from plastic_torch.app.run_dir import RunDir
+    from plastic_torch.app.stages import collect, train
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "t.toml").write_text(SMOKE)
+    exp = load_experiment(tmp_path / "t.toml", [], {})
+    run = RunDir.for_experiment(exp)
+    collect.run(exp, run)
+    fitted, real_fit = [], train.fit_entry
+
+    def crash_on_the_second(job):
+        if len(fitted) == 1:
+            raise KeyboardInterrupt
+        fitted.append(job["name"])
+        return real_fit(job)
+
+    monkeypatch.setattr(train, "fit_entry", crash_on_the_second)
+    with pytest.raises(KeyboardInterrupt):
+        train.run(exp, run)
+    assert fitted == ["combined"] and (run.root / ".pieces" / "train" / "combined.pt").exists()
+    assert not (run.library() / "manifest.json").exists()
+    fitted.clear()
+    monkeypatch.setattr(train, "fit_entry", lambda job: fitted.append(job["name"]) or real_fit(job))
+    resumed = PolicyLibrary.load(train.run(exp, run))
+    assert fitted == ["playmaker", "soloist"]  # the combined policy was kept
+    assert not (run.root / ".pieces" / "train").exists()
+    fitted.clear()
+    fresh = PolicyLibrary.load(train.run(exp, run))  # nothing kept now: every fit again
+    assert fitted == ["combined", "playmaker", "soloist"]
+    for a, b in zip(
+        [*resumed.entries.values(), resumed.combined], [*fresh.entries.values(), fresh.combined]
+    ):
+        assert a.name == b.name
+        torch.testing.assert_close(a.q.state_dict(), b.q.state_dict(), rtol=0, atol=0)
