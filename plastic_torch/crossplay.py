@@ -44,6 +44,16 @@ class CrossPlayResult:
     goals: torch.Tensor  # [R, C] episodes that scored
     episodes: torch.Tensor  # [R, C] episodes played
 
+    @classmethod
+    def stack(cls, parts: list[CrossPlayResult]) -> CrossPlayResult:
+        """One matrix from chunks of its rows (in order), all with the same columns."""
+        return cls(
+            [row for p in parts for row in p.rows],
+            parts[0].columns,
+            torch.cat([p.goals for p in parts]),
+            torch.cat([p.episodes for p in parts]),
+        )
+
     @property
     def fraction(self) -> torch.Tensor:  # [R, C]
         return self.goals.double() / self.episodes.double()

@@ -217,6 +217,16 @@ def _choose_probes(
     return data.next_state[pick], data.legal_next[pick]
 
 
+HISTORY_SCALARS = ("bellman_residual", "mean_q", "probe_value", "fit_loss")
+
+
+def log_history(writer: SummaryWriter, history: list[dict], tag: str = "fqi") -> None:
+    """FQI's per-iteration records as tensorboard scalars ``<tag>/<scalar>`` by iteration."""
+    for record in history:
+        for key in HISTORY_SCALARS:
+            writer.add_scalar(f"{tag}/{key}", record[key], record["iteration"])
+
+
 def fitted_q_iteration(
     data: Transitions,
     q: QFunction | QConfig,
@@ -319,6 +329,5 @@ def fitted_q_iteration(
         history.append(record)
         bar.set_postfix(residual=f"{record['bellman_residual']:.4g}")
         if writer is not None:
-            for key in ("bellman_residual", "mean_q", "probe_value", "fit_loss"):
-                writer.add_scalar(f"{tag}/{key}", record[key], it)
+            log_history(writer, [record], tag)
     return q, history

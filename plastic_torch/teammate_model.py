@@ -26,6 +26,7 @@ models' ranking while making the loss bounded.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import torch
@@ -170,6 +171,8 @@ class NearestNeighborModel(nn.Module):
         self.register_buffer("states", torch.zeros(0, state_dim))  # [M, D]
         self.register_buffer("before", torch.zeros(0, k))  # [M, K]
         self.register_buffer("after", torch.zeros(0, k))  # [M, K]
+        self._norms: Tensor | None = None  # |y|^2 of the store, for the matmul search
+        self._norms_key: tuple | None = None  # the store it was computed from
 
     @property
     def state_dim(self) -> int:
@@ -274,18 +277,28 @@ class NearestNeighborModel(nn.Module):
         s = s.to(self.states.device, self.states.dtype)
         if self.config.compute_mode == "use_mm_for_euclid_dist":
             return self._nearest_by_matmul(s)
-        best_dist = torch.full((s.shape[0],), float("inf"), device=s.device)  # [B]
-        best_idx = torch.zeros(s.shape[0], dtype=torch.int64, device=s.device)  # [B]
-        step = self.config.chunk_size
-        for start in range(0, len(self), step):
-            d = torch.cdist(
-                s, self.states[start : start + step], compute_mode=self.config.compute_mode
-            )  # [B, C]
-            dist, idx = d.min(dim=1)
-            better = dist < best_dist  # strict: earlier chunks win ties, like one argmin
-            best_dist = torch.where(better, dist, best_dist)
-            best_idx = torch.where(better, idx + start, best_idx)
+        mode = self.config.compute_mode
+        best_dist, best_idx = self._blockwise_min(
+            s.shape[0],
+            self.config.chunk_size,
+            lambda start, block: torch.cdist(s, block, compute_mode=mode),
+        )
         return best_idx, best_dist
+
+    def _blockwise_min(
+        self, queries: int, step: int, score: Callable[[int, Tensor], Tensor]
+    ) -> tuple[Tensor, Tensor]:
+        """The lowest ``score(start, stored[start : start + step])`` [B, C] of each query over
+        the store, block by block, and its row; earlier blocks win ties, like one argmin."""
+        device = self.states.device
+        best = torch.full((queries,), float("inf"), device=device)  # [B]
+        best_idx = torch.zeros(queries, dtype=torch.int64, device=device)  # [B]
+        for start in range(0, len(self), step):
+            low, idx = score(start, self.states[start : start + step]).min(dim=1)
+            better = low < best  # strict
+            best = torch.where(better, low, best)
+            best_idx = torch.where(better, idx + start, best_idx)
+        return best, best_idx
 
     def _nearest_by_matmul(self, s: Tensor) -> tuple[Tensor, Tensor]:
         """``nearest`` by ``|y|^2 - 2 s.y`` (|s - y|^2 less the query's own |s|^2, which does
@@ -293,23 +306,21 @@ class NearestNeighborModel(nn.Module):
         enough to stay in cache, then the exact distance to the chosen row. Float rounding of
         the matmul can swap two rows whose distances differ by about 1e-6 of |y|^2."""
         norms = self._store_norms()  # [M]
-        best_score = torch.full((s.shape[0],), float("inf"), device=s.device)  # [B]
-        best_idx = torch.zeros(s.shape[0], dtype=torch.int64, device=s.device)  # [B]
         rows = max(MATMUL_BLOCK, MATMUL_SCORES // max(1, s.shape[0]))  # stored rows per block
         step = min(self.config.chunk_size, rows)
-        for start in range(0, len(self), step):
-            block = self.states[start : start + step]  # [C, D]
-            score = torch.addmm(norms[None, start : start + step], s, block.T, alpha=-2)  # [B, C]
-            low, idx = score.min(dim=1)
-            better = low < best_score  # strict: earlier blocks win ties, like one argmin
-            best_score = torch.where(better, low, best_score)
-            best_idx = torch.where(better, idx + start, best_idx)
+        _, best_idx = self._blockwise_min(
+            s.shape[0],
+            step,
+            lambda start, block: torch.addmm(
+                norms[None, start : start + block.shape[0]], s, block.T, alpha=-2
+            ),  # [B, C]
+        )
         return best_idx, (s - self.states[best_idx]).norm(dim=1)
 
     def _store_norms(self) -> Tensor:
         """|y|^2 [M] of the stored states, recomputed whenever the store changes."""
         key = (self.states.data_ptr(), self.states._version, self.states.shape, self.states.device)
-        if getattr(self, "_norms_key", None) != key:
+        if self._norms_key != key:
             self._norms = self.states.square().sum(dim=1)
             self._norms_key = key
         return self._norms

@@ -9,7 +9,6 @@ state (in HFO: x, y in m and body direction in deg) after a decision.
 from __future__ import annotations
 
 from tensordict import TensorDict
-from torch.utils.tensorboard import SummaryWriter
 
 from plastic_torch.contract import TaskSpec
 from plastic_torch.fqi import FQIConfig, Transitions, fitted_q_iteration
@@ -24,10 +23,8 @@ def fit_policy(
     q_config: QConfig,
     fqi_config: FQIConfig,
     num_actions: int,
-    writer: SummaryWriter | None = None,
-    tag: str = "fqi",
 ) -> tuple[QFunction, list[dict]]:
-    """FQI on one type's (or all types') transitions; ``tag`` groups its tensorboard scalars."""
+    """FQI on one type's (or all types') transitions; returns Q and FQI's history."""
     transitions = Transitions(
         state=data["observation"].float(),
         action=data["action"].long(),
@@ -38,7 +35,7 @@ def fit_policy(
         legal_next=data["legal_next"].bool(),
     )
     q = q_config.build(transitions.state.shape[1], num_actions)
-    return fitted_q_iteration(transitions, q, fqi_config, writer=writer, tag=tag)
+    return fitted_q_iteration(transitions, q, fqi_config)
 
 
 def fit_teammate_model(

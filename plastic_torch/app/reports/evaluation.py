@@ -79,8 +79,7 @@ def write_report(
     # held-out evaluations (sampled teams, or each trial's own entry left out): no top pick
     own_types = "true_types" not in meta and "held_out" not in meta
     # every method that keeps beliefs over the entries (plastic, bayes, registered variants)
-    top_picks = {r.method: top_pick_accuracy(r) for r in results if own_types}
-    top_picks = {m: picks for m, picks in top_picks.items() if picks}
+    top_picks = {r.method: p for r in results if own_types and (p := top_pick_accuracy(r))}
     top_pick = top_picks.get("plastic", {})
     summary = {
         "meta": meta,

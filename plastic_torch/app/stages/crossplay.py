@@ -6,7 +6,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import torch
 from tqdm import tqdm
 
 from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
@@ -100,12 +99,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
                 if not local:
                     bar.update(1)
         parts = [parts[c] for c in range(len(slices))]
-        result = CrossPlayResult(
-            rows,
-            library.names,
-            torch.cat([p.goals for p in parts]),
-            torch.cat([p.episodes for p in parts]),
-        )
+        result = CrossPlayResult.stack(parts)  # rows in order, library.names columns
     meta = {"seed": exp.seed, "experiment": exp.name, "episodes": episodes, "provenance": record}
     paths = write_cross_play(result, out, meta)
     wins = result.diagonal_wins()

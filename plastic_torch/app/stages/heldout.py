@@ -87,13 +87,7 @@ def fixed_policy_rates(
     ]
     with make_pool(exp.workers) as pool:
         parts = {job["chunk"]: part for job, part in pool.run(play_rows, jobs)}
-    parts = [parts[c] for c in range(len(slices))]
-    return CrossPlayResult(
-        [row for p in parts for row in p.rows],
-        columns,
-        torch.cat([p.goals for p in parts]),
-        torch.cat([p.episodes for p in parts]),
-    )
+    return CrossPlayResult.stack([parts[c] for c in range(len(slices))])
 
 
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:

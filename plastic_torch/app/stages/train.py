@@ -16,6 +16,7 @@ from plastic_torch.app.stages.cache import PieceCache
 from plastic_torch.app.task import data_inputs, library_inputs, library_meta, task_spec
 from plastic_torch.collect import load_transitions
 from plastic_torch.contract import TaskSpec
+from plastic_torch.fqi import log_history
 from plastic_torch.library import LibraryEntry, PolicyLibrary
 from plastic_torch.train import fit_policy, fit_teammate_model
 from plastic_torch.workers import make_pool
@@ -64,12 +65,6 @@ def fit_entry(job: dict) -> tuple[LibraryEntry, list[dict]]:
     return LibraryEntry(name, q, model, info), history
 
 
-def _log_history(writer, tag: str, history: list[dict]) -> None:
-    for record in history:
-        for key in ("bellman_residual", "mean_q", "probe_value", "fit_loss"):
-            writer.add_scalar(f"{tag}/{key}", record[key], record["iteration"])
-
-
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     """Fits the library into ``<run>/library`` and returns that folder: each type's entry and
     the combined policy are independent fits, run on the configured workers (the largest, the
@@ -102,7 +97,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
                 job.pop("data")  # free each type's data once its fit is back
                 cache.put(entry.name, key, (entry, history))
                 entries[entry.name] = entry
-                _log_history(writer, f"fqi/{entry.name}", history)
+                log_history(writer, history, f"fqi/{entry.name}")
                 seconds = entry.info["fqi_seconds"]
                 print(f"{entry.name}: {entry.info['transitions']} transitions, {seconds} s")
         combined = entries.pop("combined")
