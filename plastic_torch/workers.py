@@ -5,17 +5,21 @@ worker processes: in this process (``local``), in worker processes on this machi
 The experiment config's ``[workers]`` table picks the backend::
 
     [workers]
-    backend = "processes"  # "local" (default): everything in this process
-    num_workers = 2        # processes or Ray tasks at once (and evaluation chunks per method)
+    backend = "processes"  # the default; "local": everything in this process; "ray"
+    num_workers = 2        # processes or Ray tasks at once (default: this machine's cores)
+    chunks = 2             # evaluation and cross-play split into this many chunks (default 2)
     address = "auto"       # ray: an existing cluster ("auto", "ray://head:10001"); unset: local
     torch_threads = 1      # torch threads per worker (unset: the cores / num_workers)
     max_retries = 3        # ray: re-runs of a task whose worker died
 
 The simulator's work is many small tensor ops: one intra-op thread per process and a process
 per core use the cores better than one process with a thread per core, and keep their speed
-when another program competes for the cores (see docs/performance.md). The ``processes``
-backend starts each worker with ``torch_threads`` threads (``OMP_NUM_THREADS`` set before
-torch is imported, unless the environment already sets it).
+when another program competes for the cores (see docs/performance.md). So the default is the
+``processes`` backend with a worker per core, each started with ``torch_threads`` threads (one
+when there is a worker per core; ``OMP_NUM_THREADS`` set before torch is imported, unless the
+environment already sets it). Evaluation and cross-play split their trials into a fixed number
+of chunks, each with seeds of its own (``chunks``, default :data:`DEFAULT_CHUNKS`), so their
+numbers do not depend on how many cores the machine has.
 
 Work is a list of items and a top-level function ``fn(item) -> result``; :meth:`Pool.run`
 yields ``(item, result)`` pairs as they finish, in any order. Ray retries a task whose worker
@@ -28,36 +32,50 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = [
     "BACKENDS",
+    "DEFAULT_CHUNKS",
     "LocalPool",
     "Pool",
     "ProcessPool",
     "RayPool",
     "WorkerSettings",
+    "available_cores",
     "chunk_slices",
     "make_pool",
 ]
 
 BACKENDS = ("local", "processes", "ray")
+#: the chunks evaluation and cross-play split into unless ``[workers] chunks`` says otherwise:
+#: fixed, so that results do not depend on the machine (the paper-budget runs used 2)
+DEFAULT_CHUNKS = 2
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
 
 
 @dataclass(frozen=True)
 class WorkerSettings:
-    """Where collection and evaluation run."""
+    """Where collection, training, evaluation and cross-play run. The default: a worker process
+    per core, one torch thread each."""
 
-    backend: str = "local"
-    num_workers: int = 1
+    backend: str = "processes"
+    num_workers: int = field(default_factory=available_cores)
     address: str | None = None
     torch_threads: int | None = None
     max_retries: int = 3
     #: how many chunks evaluation and cross-play split their trials (rows) into, each chunk with
-    #: seeds of its own; None: one per worker. Results depend on the chunks, not on where they
-    #: run: set it to get the same numbers with any number of workers.
-    chunks: int | None = None
+    #: seeds of its own. Results depend on the chunks, not on where they run: the same numbers
+    #: with any backend and any number of workers.
+    chunks: int = DEFAULT_CHUNKS
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -68,20 +86,15 @@ class WorkerSettings:
             raise ValueError(f"workers.torch_threads = {self.torch_threads}: must be >= 1")
         if self.max_retries < 0:
             raise ValueError(f"workers.max_retries = {self.max_retries}: must be >= 0")
-        if self.chunks is not None and (isinstance(self.chunks, bool) or self.chunks < 1):
-            raise ValueError(f"workers.chunks = {self.chunks}: must be >= 1 (or unset)")
-
-    @property
-    def chunk_count(self) -> int:
-        """The chunks evaluation and cross-play split into: ``chunks``, else one per worker."""
-        return self.num_workers if self.chunks is None else self.chunks
+        if isinstance(self.chunks, bool) or self.chunks < 1:
+            raise ValueError(f"workers.chunks = {self.chunks}: must be >= 1")
 
     @property
     def threads(self) -> int:
         """torch threads per worker."""
         if self.torch_threads is not None:
             return self.torch_threads
-        return max(1, (os.cpu_count() or 1) // self.num_workers)
+        return max(1, available_cores() // self.num_workers)
 
 
 class Pool:

@@ -11,7 +11,7 @@ device = "cpu"     # where every stage simulates, fits and evaluates ("cuda", "c
 [fqi]        # plastic_torch.fqi.FQIConfig
 [model]      # plastic_torch.teammate_model.TeammateModelConfig
 [train]      # TrainSettings: the combined policy's data
-[workers]    # plastic_torch.workers.WorkerSettings: local or Ray workers
+[workers]    # plastic_torch.workers.WorkerSettings: a process per core (default), local, Ray
 [evaluate]   # EvaluateSettings: the paper's protocol (trials, episodes, methods)
 [crossplay]  # CrossPlaySettings: episodes per cell
 [heldout]    # HeldoutSettings: sampled teams
@@ -407,6 +407,8 @@ def _table(name: str, data: Any, seed: int, device: str) -> Any:
                 f"{device!r}: set the top-level device (or --device), which every stage uses"
             )
         data["device"] = device
+    if name == "workers" and isinstance(data, dict) and device != "cpu":
+        data.setdefault("backend", "local")  # one process owns the GPU unless told otherwise
     return strict_from_dict(cls, data, name)
 
 

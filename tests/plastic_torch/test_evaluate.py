@@ -44,3 +44,32 @@ def test_down_one_is_the_teammates_without_the_agents_role():
     batch = result.true_types.repeat_interleave(5)
     played = play_scripted(config, team, batch, seed=derive_seed(exp.seed, "eval.down_one"))
     assert torch.equal(result.scored, (played.status == Status.GOAL).reshape(6, 5))
+
+
+def test_down_one_is_a_pool_job_kept_for_a_resumed_run(tmp_path, monkeypatch):
+    """``run_methods`` plays Down One on the workers (2 processes) with the result it has in
+    this process, keeps it with the other finished jobs, and a rerun with the same key reuses it
+    without playing again; another trial count plays it again."""
+    from plastic_torch.app.config import load_experiment
+    from plastic_torch.app.stages import methods
+    from plastic_torch.app.stages.cache import PieceCache
+    from plastic_torch.app.task import task_spec
+
+    values = {"hfo.preset": "limited", "env.teammates": ["striker", "soloist"]}
+    exp = load_experiment(None, ["workers.backend='processes'", "workers.num_workers=2"], values)
+    spec, types, cache = task_spec(exp), torch.zeros(6, dtype=torch.long), PieceCache(tmp_path)
+    (on_workers,) = methods.run_methods(exp, spec, None, [], ["down_one"], types, 5, cache=cache)
+    here = methods.down_one(exp, spec, trials=6, episodes=5)
+    assert torch.equal(on_workers.scored, here.scored)
+    assert torch.equal(on_workers.true_types, here.true_types)
+    assert (tmp_path / "down_one__0.pt").exists()
+
+    def played(*args, **kwargs):
+        raise AssertionError("Down One was played again")
+
+    local = load_experiment(None, ["workers.backend='local'", "workers.num_workers=2"], values)
+    monkeypatch.setattr(methods, "down_one", played)
+    (again,) = methods.run_methods(local, spec, None, [], ["down_one"], types, 5, cache=cache)
+    assert torch.equal(again.scored, here.scored)
+    with pytest.raises(AssertionError, match="played again"):
+        methods.run_methods(local, spec, None, [], ["down_one"], types[:4], 5, cache=cache)

@@ -72,7 +72,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         library = load_library(exp, run_dir.library(), spec)
         started = time.perf_counter()
         rows = list(actors(exp, spec, library))
-        slices = chunk_slices(len(rows), exp.workers.chunk_count)
+        slices = chunk_slices(len(rows), exp.workers.chunks)
         jobs = [
             {"exp": exp, "spec": spec, "library": library, "rows": rows[part], "chunk": c}
             | {"episodes": episodes}

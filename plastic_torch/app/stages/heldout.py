@@ -78,7 +78,7 @@ def fixed_policy_rates(
     """Each library policy (rows) with each of ``teammates`` (columns named ``columns``),
     ``[crossplay] episodes`` per cell, the rows in ``[workers] chunks`` chunks."""
     names = library.names
-    slices = chunk_slices(len(names), exp.workers.chunk_count)
+    slices = chunk_slices(len(names), exp.workers.chunks)
     jobs = [
         {"exp": exp, "spec": spec, "library": library, "rows": names[part], "chunk": c}
         | {"teammates": teammates, "columns": columns, "stream": "heldout.fixed"}

@@ -50,9 +50,10 @@ def down_one(exp: ExperimentConfig, spec: TaskSpec, trials: int, episodes: int) 
 
 
 def _trials_chunk(job: dict) -> EvalResult:
-    """One method over a chunk of trials (runs on a worker)."""
+    """One method over a chunk of trials, or the whole of Down One (runs on a worker)."""
     exp, library, chunk = job["exp"], job["library"], job["chunk"]
-    progress = job.get("progress")
+    if job["method"] == "down_one":
+        return down_one(exp, job["spec"], job["trials"], job["episodes"])
     selector = make_selector(
         job["method"],
         len(library),
@@ -68,8 +69,30 @@ def _trials_chunk(job: dict) -> EvalResult:
         seed=derive_seed(exp.seed, "eval.env", chunk),
         allowed=job["allowed"],
         spec=job["spec"],
-        progress=progress,
+        progress=job.get("progress"),
     )
+
+
+def _episodes(job: dict) -> int:
+    """The episodes a job plays."""
+    trials = job["trials"] if job["method"] == "down_one" else len(job["types"])
+    return trials * job["episodes"]
+
+
+def _piece_key(exp: ExperimentConfig, job: dict, key: dict | None) -> dict:
+    """What a job's result depends on, beyond ``key``: the cache refuses a piece whose key
+    differs."""
+    piece = {**(key or {}), "method": job["method"], "chunk": job["chunk"], "seed": exp.seed}
+    piece["episodes"] = job["episodes"]
+    if job["method"] == "down_one":  # its own trial types, from its own seed stream
+        return {**piece, "trials": job["trials"], "teammates": [repr(t) for t in exp.env.teammates]}
+    return {
+        **piece,
+        "chunks": job["chunks"],
+        "types": job["types"].tolist(),
+        "allowed": None if job["allowed"] is None else job["allowed"].tolist(),
+        "teammates": [repr(t) for t in job["teammates"]],
+    }
 
 
 def run_methods(
@@ -85,20 +108,24 @@ def run_methods(
     key: dict | None = None,
 ) -> list[EvalResult]:
     """Each of ``methods`` (``down_one`` included) over the same trials ``types`` [N]; each
-    method's trials run as ``[workers] chunks`` chunks (default: one per worker; chunk c from
-    seeds of its own; one chunk reproduces the single-process run). Given a ``cache``, each
-    finished chunk is kept with ``key`` (what else the results depend on) and a later call
-    reuses it."""
+    selector's trials run as ``[workers] chunks`` chunks (chunk c from seeds of its own; one
+    chunk reproduces the single-process run), Down One as one job of its own, all on the
+    ``[workers]`` pool. Given a ``cache``, each finished job is kept with ``key`` (what else the
+    results depend on) and a later call reuses it."""
     check_methods(methods)
-    slices = chunk_slices(len(types), exp.workers.chunk_count)
+    slices = chunk_slices(len(types), exp.workers.chunks)
+    common = {"exp": exp, "spec": spec, "library": library, "teammates": teammates}
+    # Down One first: the largest single job (every trial's episodes in one batch)
     jobs = [
+        {**common, "method": "down_one", "chunk": 0, "trials": len(types), "episodes": episodes}
+        for method in methods
+        if method == "down_one"
+    ] + [
         {
-            "exp": exp,
-            "spec": spec,
-            "library": library,
-            "teammates": teammates,
+            **common,
             "method": method,
             "chunk": c,
+            "chunks": len(slices),
             "types": types[part],
             "allowed": None if allowed is None else allowed[part],
             "episodes": episodes,
@@ -109,36 +136,22 @@ def run_methods(
     ]
     started = time.perf_counter()
     parts: dict[tuple[str, int], EvalResult] = {}
-    piece_keys = {}
+    piece_keys = {(job["method"], job["chunk"]): _piece_key(exp, job, key) for job in jobs}
     for job in jobs:
-        piece_keys[job["method"], job["chunk"]] = {
-            **(key or {}),
-            "method": job["method"],
-            "chunk": job["chunk"],
-            "chunks": len(slices),
-            "types": job["types"].tolist(),
-            "allowed": None if job["allowed"] is None else job["allowed"].tolist(),
-            "episodes": episodes,
-            "seed": exp.seed,
-            "teammates": [repr(t) for t in teammates],
-        }
-        found = (
-            cache.get(f"{job['method']}__{job['chunk']}", piece_keys[job["method"], job["chunk"]])
-            if cache
-            else None
-        )
+        name = (job["method"], job["chunk"])
+        found = cache.get(f"{name[0]}__{name[1]}", piece_keys[name]) if cache else None
         if found is not None:
-            parts[job["method"], job["chunk"]] = found
+            parts[name] = found
     todo = [job for job in jobs if (job["method"], job["chunk"]) not in parts]
     if parts:
-        print(f"{len(parts)} of {len(jobs)} chunks reused from an earlier run ({cache.folder})")
+        print(f"{len(parts)} of {len(jobs)} jobs reused from an earlier run ({cache.folder})")
     local = exp.workers.backend == "local"
-    total = sum(len(job["types"]) for job in todo) * episodes if local else len(todo)
+    total = sum(_episodes(job) for job in todo) if local else len(todo)
     with (
         make_pool(exp.workers) as pool,
         tqdm(
             total=total,
-            unit="ep" if local else "chunk",
+            unit="ep" if local else "job",
             disable=None,
             mininterval=5,
             desc="evaluate",
@@ -147,19 +160,18 @@ def run_methods(
         for job in todo:
             job["progress"] = bar.update if local else None
         for job, result in pool.run(_trials_chunk, todo):
-            parts[job["method"], job["chunk"]] = result
+            name = (job["method"], job["chunk"])
+            parts[name] = result
             if cache is not None:
-                cache.put(
-                    f"{job['method']}__{job['chunk']}",
-                    piece_keys[job["method"], job["chunk"]],
-                    result,
-                )
+                cache.put(f"{name[0]}__{name[1]}", piece_keys[name], result)
             if not local:
                 bar.update(1)
+            elif job["method"] == "down_one":  # played in one batch: no progress of its own
+                bar.update(_episodes(job))
     results = []
     for method in methods:
         if method == "down_one":
-            result = down_one(exp, spec, len(types), episodes)
+            result = parts["down_one", 0]
         else:
             pieces = [parts[method, c] for c in range(len(slices))]
             beliefs = [p.beliefs for p in pieces]

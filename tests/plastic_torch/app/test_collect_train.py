@@ -239,9 +239,12 @@ def _kill_when(proc, folder: Path, pattern: str, timeout: float = 300) -> int:
 
 @pytest.mark.slow
 def test_evaluate_and_crossplay_killed_and_resumed_give_the_uninterrupted_results(tmp_path):
-    """3 chunks per method (num_workers = 3, played here one after another): a run killed after
-    its first chunk, started again, ends with the results of a run never interrupted."""
-    (tmp_path / "exp.toml").write_text(SMOKE + "[workers]\nnum_workers = 3\n")
+    """3 chunks per method (played here one after another): a run killed after its first
+    chunk, started again, ends with the results of a run never interrupted."""
+    workers = 'backend = "local"\nchunks = 3'
+    (tmp_path / "exp.toml").write_text(
+        tiny_config("t", episodes=200, shard_episodes=50, capacity=5000, workers=workers)
+    )
     for stage in ("collect", "train"):
         proc = _plastic([stage, "--config", "exp.toml"], tmp_path)
         assert proc.wait(timeout=900) == 0, proc.stderr.read()

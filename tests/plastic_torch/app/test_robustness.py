@@ -171,7 +171,7 @@ def test_an_evaluation_reuses_the_chunks_an_earlier_run_finished(tmp_path, monke
     from plastic_torch.app.stages import methods
     from plastic_torch.app.stages.cache import PieceCache
 
-    exp = load_experiment(None, ["workers.num_workers=2"])
+    exp = load_experiment(None, ["workers.backend='local'"])  # 2 chunks, played here
     spec, library = task_spec(exp), _tiny_library(exp)
     teammates = ["playmaker", "soloist"]
     types = torch.tensor([0, 1, 1, 0])

@@ -12,7 +12,13 @@ from plastic_torch.app.config import load_experiment
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.collect import load_transitions
 from plastic_torch.evaluate import two_proportion_test
-from plastic_torch.workers import LocalPool, RayPool, WorkerSettings
+from plastic_torch.workers import (
+    DEFAULT_CHUNKS,
+    LocalPool,
+    RayPool,
+    WorkerSettings,
+    available_cores,
+)
 from tests.plastic_torch.app.tiny_experiment import tiny_config
 
 ray = pytest.importorskip("ray")
@@ -29,6 +35,22 @@ def test_settings_name_the_bad_field():
         load_experiment(None, ["workers.nodes=3"])
     exp = load_experiment(None, ["workers.backend='ray'", "workers.num_workers=2"])
     assert exp.workers == WorkerSettings(backend="ray", num_workers=2)
+
+
+def test_the_default_is_a_worker_process_per_core_and_fixed_chunks():
+    """A process per core, one thread each; the chunks fixed, so results do not depend on the
+    machine; a GPU experiment stays in one process unless its config says otherwise."""
+    from plastic_torch.app.config import _table
+
+    exp = load_experiment(None)
+    assert exp.workers.backend == "processes"
+    assert exp.workers.num_workers == available_cores() == len(os.sched_getaffinity(0))
+    assert exp.workers.chunks == DEFAULT_CHUNKS == 2
+    assert exp.workers.threads == max(1, available_cores() // exp.workers.num_workers)
+    assert WorkerSettings(num_workers=1).threads == available_cores()
+    assert _table("workers", {}, 0, "cuda").backend == "local"
+    assert _table("workers", {"backend": "processes"}, 0, "cuda").backend == "processes"
+    assert _table("workers", {}, 0, "cpu").backend == "processes"
 
 
 def test_local_pool_runs_every_item_in_order():
@@ -67,7 +89,7 @@ def test_ray_collection_writes_the_same_shards_as_local(ray_pool, tmp_path, monk
     monkeypatch.chdir(tmp_path)
     (tmp_path / "w.toml").write_text(CONFIG)
     for exp in (
-        _experiment(tmp_path / "w.toml"),  # local, in this process
+        _experiment(tmp_path / "w.toml", "workers.backend='local'"),  # in this process
         _experiment(tmp_path / "w.toml", "name='w_ray'", "workers.backend='ray'"),
     ):
         collect.run(exp, RunDir.for_experiment(exp))
@@ -82,14 +104,18 @@ def test_ray_collection_writes_the_same_shards_as_local(ray_pool, tmp_path, monk
 @pytest.mark.slow
 def test_reproduce_locally_and_on_ray_gives_the_same_statistics(tmp_path, monkeypatch):
     """The same config, local vs Ray with 2 workers: identical data and library (shards are
-    seeded), evaluation chunks seeded differently; each method's goal rate over all trials x
-    episodes must not differ at p < 0.001 (two-proportion test)."""
+    seeded), and the same evaluation chunks (seeded per chunk), so the same goal rates; the
+    libraries' weights differ by float rounding, so each method's rate over all trials x
+    episodes is compared by a two-proportion test (p > 0.001)."""
     from plastic_torch.app.stages import reproduce
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "w.toml").write_text(CONFIG)
     results = {}
-    for name, extra in (("local", []), ("ray", ["workers.backend='ray'", "workers.num_workers=2"])):
+    for name, extra in (
+        ("local", ["workers.backend='local'"]),
+        ("ray", ["workers.backend='ray'", "workers.num_workers=2"]),
+    ):
         exp = _experiment(
             tmp_path / "w.toml",
             f"name='{name}'",
@@ -183,8 +209,10 @@ def test_processes_give_the_results_of_the_same_chunks_in_this_process(tmp_path,
         if x.model is not None:
             torch.testing.assert_close(x.model.state_dict(), y.model.state_dict())
     # the chunks, not the workers, decide the results: one worker playing 2 chunks
-    exp = _experiment(tmp_path / "w.toml", "name='local'", "workers.chunks=2")
-    assert (exp.workers.num_workers, exp.workers.chunk_count) == (1, 2)
+    exp = _experiment(
+        tmp_path / "w.toml", "name='local'", "workers.backend='local'", "workers.num_workers=1"
+    )
+    assert (exp.workers.num_workers, exp.workers.chunks) == (1, DEFAULT_CHUNKS)
     library = load_library(exp, RunDir.for_experiment(exp).library(), task_spec(exp))
     one = run_methods(exp, task_spec(exp), library, library.names, methods, types, 2)
     for a, b in zip(runs["local"], one, strict=True):

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 
-def tiny_config(name: str, episodes: int, shard_episodes: int, capacity: int) -> str:
-    """TOML text of an experiment named ``name`` collecting ``episodes`` per type."""
+def tiny_config(
+    name: str, episodes: int, shard_episodes: int, capacity: int, workers: str = ""
+) -> str:
+    """TOML text of an experiment named ``name`` collecting ``episodes`` per type. Its stages
+    run in the test's process (``[workers] backend = "local"``: no workers to start, and
+    functions a test patches stay patched) unless ``workers`` (the table's lines) says
+    otherwise; the tests of the default ``processes`` backend set it."""
     return f"""
 name = "{name}"
 [hfo]
@@ -24,4 +29,6 @@ iterations = 3
 progress = false
 [model]
 capacity = {capacity}
+[workers]
+{workers or 'backend = "local"'}
 """
