@@ -131,7 +131,11 @@ def _in_worker(fn: Callable[[Any], Any], item: Any, threads: int) -> Any:
 
 
 def _start_worker(threads: int) -> None:
-    """A ``processes`` worker's first act: its thread count, before torch starts."""
+    """A ``processes`` worker's first act: its thread count, before torch starts. It ignores
+    Ctrl-C (SIGINT reaches the whole process group): the driver stops it."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
     import torch
 
@@ -141,7 +145,9 @@ def _start_worker(threads: int) -> None:
 class ProcessPool(Pool):
     """``num_workers`` worker processes on this machine (started fresh, with ``spawn``), one
     item each at a time; results come back as they finish. A worker that dies fails the run
-    (what finished before is kept by the caller)."""
+    (what finished before is kept by the caller). When the run stops early (Ctrl-C in the
+    driver, an item that failed, a caller that stopped reading), the workers are stopped at
+    once, their running items lost, rather than left to finish the queue."""
 
     def __init__(self, settings: WorkerSettings) -> None:
         import multiprocessing
@@ -153,20 +159,35 @@ class ProcessPool(Pool):
             initializer=_start_worker,
             initargs=(settings.threads,),
         )
+        self._terminated = False
 
     def run(self, fn, items):
         from concurrent.futures import as_completed
 
         futures = {self.executor.submit(fn, item): item for item in items}
+        finished = False
         try:
             for future in as_completed(futures):
                 yield futures[future], future.result()
+            finished = True
         finally:
-            for future in futures:
-                future.cancel()
+            if not finished:
+                self.terminate()
+
+    def terminate(self) -> None:
+        """Stops the workers now: queued items are dropped and running ones killed."""
+        processes = list((self.executor._processes or {}).values())
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(timeout=10)
+        self._terminated = True
 
     def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
+        if not self._terminated:
+            self.executor.shutdown(wait=True, cancel_futures=True)
 
 
 class RayPool(Pool):

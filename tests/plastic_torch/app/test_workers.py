@@ -217,3 +217,30 @@ def test_processes_give_the_results_of_the_same_chunks_in_this_process(tmp_path,
     one = run_methods(exp, task_spec(exp), library, library.names, methods, types, 2)
     for a, b in zip(runs["local"], one, strict=True):
         assert torch.equal(a.scored, b.scored)
+
+
+def _sleep_then_report(seconds):
+    import signal
+    import time
+
+    time.sleep(seconds)
+    return os.getpid(), signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+
+
+def test_a_stopped_run_stops_its_worker_processes_at_once():
+    """Ctrl-C reaches the whole process group: the workers ignore it, and the driver, whose
+    loop it interrupts, stops them rather than waiting for the long item to finish."""
+    import time
+
+    from plastic_torch.workers import ProcessPool
+
+    pool = ProcessPool(WorkerSettings(backend="processes", num_workers=2, torch_threads=1))
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt), pool:
+        for item, (pid, ignores_sigint) in pool.run(_sleep_then_report, [0.0, 120.0, 120.0]):
+            assert item == 0.0 and ignores_sigint and pid != os.getpid()
+            workers = list(pool.executor._processes.values())
+            assert len(workers) == 2 and all(process.is_alive() for process in workers)
+            raise KeyboardInterrupt  # as Ctrl-C in the driver's loop
+    assert time.monotonic() - started < 60, "the workers finished their items first"
+    assert not any(process.is_alive() for process in workers)
