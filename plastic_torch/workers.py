@@ -183,6 +183,9 @@ class ProcessPool(Pool):
                 process.terminate()
         for process in processes:
             process.join(timeout=10)
+            if process.is_alive():  # SIGTERM not acted on within 10 s
+                process.kill()
+                process.join(timeout=10)
         self._terminated = True
 
     def close(self) -> None:

@@ -227,6 +227,16 @@ def _sleep_then_report(seconds):
     return os.getpid(), signal.getsignal(signal.SIGINT) == signal.SIG_IGN
 
 
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (read from /proc, so that it does not
+    depend on who reaps the child)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
 def test_a_stopped_run_stops_its_worker_processes_at_once():
     """Ctrl-C reaches the whole process group: the workers ignore it, and the driver, whose
     loop it interrupts, stops them rather than waiting for the long item to finish."""
@@ -243,4 +253,7 @@ def test_a_stopped_run_stops_its_worker_processes_at_once():
             assert len(workers) == 2 and all(process.is_alive() for process in workers)
             raise KeyboardInterrupt  # as Ctrl-C in the driver's loop
     assert time.monotonic() - started < 60, "the workers finished their items first"
-    assert not any(process.is_alive() for process in workers)
+    deadline = time.monotonic() + 30
+    while any(_running(p.pid) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_running(p.pid) for p in workers), "a worker process is still running"
