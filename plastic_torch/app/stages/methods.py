@@ -79,11 +79,16 @@ def _episodes(job: dict) -> int:
     return trials * job["episodes"]
 
 
+def _piece_name(job: dict) -> str:
+    """A job's name in the piece cache."""
+    return f"{job['method']}__{job['chunk']}"
+
+
 def _piece_key(exp: ExperimentConfig, job: dict, key: dict | None) -> dict:
     """What a job's result depends on, beyond ``key``: the cache refuses a piece whose key
     differs."""
     piece = {**(key or {}), "method": job["method"], "chunk": job["chunk"], "seed": exp.seed}
-    piece["episodes"] = job["episodes"]
+    piece |= {"episodes": job["episodes"]}
     if job["method"] == "down_one":  # its own trial types, from its own seed stream
         return {**piece, "trials": job["trials"], "teammates": [repr(t) for t in exp.env.teammates]}
     return {
@@ -135,14 +140,13 @@ def run_methods(
         for c, part in enumerate(slices)
     ]
     started = time.perf_counter()
-    parts: dict[tuple[str, int], EvalResult] = {}
-    piece_keys = {(job["method"], job["chunk"]): _piece_key(exp, job, key) for job in jobs}
-    for job in jobs:
-        name = (job["method"], job["chunk"])
-        found = cache.get(f"{name[0]}__{name[1]}", piece_keys[name]) if cache else None
+    parts: dict[str, EvalResult] = {}  # by _piece_name
+    piece_keys = {_piece_name(job): _piece_key(exp, job, key) for job in jobs}
+    for name, piece_key in piece_keys.items():
+        found = cache.get(name, piece_key) if cache else None
         if found is not None:
             parts[name] = found
-    todo = [job for job in jobs if (job["method"], job["chunk"]) not in parts]
+    todo = [job for job in jobs if _piece_name(job) not in parts]
     if parts:
         print(f"{len(parts)} of {len(jobs)} jobs reused from an earlier run ({cache.folder})")
     local = exp.workers.backend == "local"
@@ -160,10 +164,10 @@ def run_methods(
         for job in todo:
             job["progress"] = bar.update if local else None
         for job, result in pool.run(_trials_chunk, todo):
-            name = (job["method"], job["chunk"])
+            name = _piece_name(job)
             parts[name] = result
             if cache is not None:
-                cache.put(f"{name[0]}__{name[1]}", piece_keys[name], result)
+                cache.put(name, piece_keys[name], result)
             if not local:
                 bar.update(1)
             elif job["method"] == "down_one":  # played in one batch: no progress of its own
@@ -171,9 +175,9 @@ def run_methods(
     results = []
     for method in methods:
         if method == "down_one":
-            result = parts["down_one", 0]
+            result = parts["down_one__0"]
         else:
-            pieces = [parts[method, c] for c in range(len(slices))]
+            pieces = [parts[f"{method}__{c}"] for c in range(len(slices))]
             beliefs = [p.beliefs for p in pieces]
             result = EvalResult(
                 method,
