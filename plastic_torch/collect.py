@@ -39,6 +39,7 @@ from plastic_torch.configs import differences
 __all__ = [
     "CollectConfig",
     "collect_type",
+    "finished_shards",
     "load_transitions",
     "missing_shards",
     "num_shards",
@@ -345,7 +346,22 @@ def load_transitions(
     inputs: dict | None = None,
     require: CollectConfig | None = None,
 ) -> TensorDict:
-    """All finished shards of one type's folder, concatenated (in memory).
+    """All finished shards of one type's folder, concatenated (in memory), after the checks of
+    :func:`finished_shards` (the same arguments)."""
+    folder = Path(folder)
+    shards = finished_shards(folder, env_version, inputs, require)
+    parts = [TensorDict.load_memmap(str(folder / name)) for name in shards]
+    return torch.cat([p.to_tensordict() for p in parts])
+
+
+def finished_shards(
+    folder: str | Path,
+    env_version: str | None = None,
+    inputs: dict | None = None,
+    require: CollectConfig | None = None,
+) -> dict[str, dict]:
+    """The finished shards of one type's folder, checked without loading them: their records
+    (``episodes``, ``transitions``, ``seconds``) by name, in order.
 
     Args:
         env_version, inputs: refuse data collected by another version of the environment, or
@@ -378,5 +394,4 @@ def load_transitions(
                 f"{num_shards(require)} shards (missing {missing}); finish it with collect, or "
                 "set train.allow_partial = true to train on what is there"
             )
-    parts = [TensorDict.load_memmap(str(folder / name)) for name in sorted(shards)]
-    return torch.cat([p.to_tensordict() for p in parts])
+    return {name: shards[name] for name in sorted(shards)}

@@ -51,7 +51,7 @@ class FQIConfig:
     eval_batch_size: int = 65536
     """Rows per chunk when evaluating Q over all samples (bounds memory)."""
     cache_encoding: bool = True
-    """Encode every s and s' once (linear head: 2 x 4 B x n_active per sample); False: per batch."""
+    """Encode each needed state once (linear head: 4 B x n_active a state); False: per batch."""
     progress: bool = True
     """Show a tqdm progress bar over iterations (on a terminal only)."""
 
@@ -203,9 +203,53 @@ def _evaluate(q: QFunction, inputs: Tensor, encoded: bool, chunk: int) -> Tensor
     return torch.cat(parts) if parts else torch.zeros(0, q.num_actions, device=inputs.device)
 
 
+#: rows encoded at a time: the tile coder's [rows, G, T] temporaries stay small enough to be
+#: reused by the allocator instead of mapped afresh (2.5x faster than 65,536 rows on CPU)
+ENCODE_CHUNK = 4096
+
+
 @torch.no_grad()
-def _encode_all(q: QFunction, x: Tensor, chunk: int) -> Tensor:
-    return torch.cat([q.encode(x[i : i + chunk]) for i in range(0, x.shape[0], chunk)])
+def _encode_all(q: QFunction, x: Tensor, chunk: int = ENCODE_CHUNK) -> Tensor:
+    """q.encode of every row of x [N, F], chunk rows at a time, written into one tensor."""
+    first = q.encode(x[:chunk])
+    out = first.new_empty((x.shape[0], *first.shape[1:]))  # [N, ...]
+    out[: first.shape[0]] = first
+    for i in range(chunk, x.shape[0], chunk):
+        out[i : i + chunk] = q.encode(x[i : i + chunk])
+    return out
+
+
+def states_to_evaluate(data: Transitions) -> tuple[Tensor, Tensor]:
+    """The distinct states whose Q values FQI needs, and where each sample's s' is among them.
+
+    An SMDP sample's next state is, but for the last decision of an episode, the state of the
+    episode's next sample; so evaluating Q once over the N stored states, plus the few next
+    states that are not stored states, gives both Q(s, a) and Q(s', .) at half the cost (and
+    without encoding every s' again). Terminal next states are never evaluated (no bootstrap).
+    Rows are matched by value (exactly equal features), so the values are those of evaluating
+    every s' on its own.
+
+    Returns:
+        ``extra`` [E] indices of the samples whose s' is not a stored state (their s' follow the
+        N states), and ``next_row`` [N] the row of each sample's s' in ``cat(state,
+        next_state[extra])`` (0 for terminal samples, whose s' is not needed).
+    """
+    n = len(data)
+    live = (~data.done).nonzero().squeeze(1)  # [M] samples that bootstrap from s'
+    if n == 0:
+        return live, torch.zeros(0, dtype=torch.int64, device=data.state.device)
+    rows = torch.cat([data.state, data.next_state[live]])  # [N + M, F]
+    _, key = torch.unique(rows, dim=0, return_inverse=True)  # [N + M] value ids
+    num_keys = int(key.max()) + 1
+    stored = torch.full((num_keys,), -1, dtype=torch.int64, device=key.device)
+    stored[key[:n]] = torch.arange(n, device=key.device)  # a stored state of each value, or -1
+    found = stored[key[n:]]  # [M]
+    missing = found < 0
+    extra = live[missing]  # [E]
+    found[missing] = n + torch.arange(extra.numel(), device=key.device)
+    next_row = torch.zeros(n, dtype=torch.int64, device=key.device)
+    next_row[live] = found
+    return extra, next_row
 
 
 def _choose_probes(
@@ -281,8 +325,9 @@ def fitted_q_iteration(
 
     chunk = config.eval_batch_size
     encoded = config.cache_encoding
-    phi = _encode_all(q, data.state, chunk) if encoded else data.state
-    phi_next = _encode_all(q, data.next_state, chunk) if encoded else data.next_state
+    extra, next_row = states_to_evaluate(data)  # [E], [N]
+    rows = torch.cat([data.state, data.next_state[extra]])  # [N + E, F]: every s and s' needed
+    phi = _encode_all(q, rows) if encoded else rows
     n = len(data)
     history: list[dict] = []
     # disable=None: no bar when stderr is not a terminal (logs, CI), as tqdm documents
@@ -290,10 +335,11 @@ def fitted_q_iteration(
         config.iterations, desc="fqi", disable=None if config.progress else True, leave=False
     )
     taken = data.action[:, None]  # [N, 1]
-    q_sa = _evaluate(q, phi, encoded, chunk).gather(1, taken).squeeze(1)  # [N], Q_0(s, a)
+    q_rows = _evaluate(q, phi, encoded, chunk)  # [N + E, A], Q_0
+    q_sa = q_rows[:n].gather(1, taken).squeeze(1)  # [N], Q_0(s, a)
     for it in bar:
         start = time.perf_counter()
-        q_next = _evaluate(q, phi_next, encoded, chunk)  # [N, A]
+        q_next = q_rows[next_row]  # [N, A], Q_k(s', .)
         y = bellman_targets(q_next, data.reward, data.tau, data.done, data.legal_next, config.gamma)
         residual = (y - q_sa).square().mean().sqrt() if n else torch.zeros(())
 
@@ -310,8 +356,9 @@ def fitted_q_iteration(
                 loss_sum = loss_sum + loss
                 steps += 1
 
-        # Q_{k+1}(s, a): this iteration's mean_q and the next one's residual
-        q_sa = _evaluate(q, phi, encoded, chunk).gather(1, taken).squeeze(1)
+        # Q_{k+1}: this iteration's mean_q, the next one's residual and targets
+        q_rows = _evaluate(q, phi, encoded, chunk)
+        q_sa = q_rows[:n].gather(1, taken).squeeze(1)
         probe = masked_max(_evaluate(q, probe_states, False, chunk), probe_legal)[0]
         record = {
             "iteration": it,

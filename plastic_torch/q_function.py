@@ -29,6 +29,11 @@ DEFAULT_LR = {"linear": 0.1, "mlp": 1e-3}  # CMAC step size; Adam learning rate
 #: as many entries (B x n_active) as the table has weights: then a few passes over the table
 #: cost less than a gather per entry (scripts/bench_learners.py, docs/performance.md)
 DENSE_UPDATE_RATIO = 1
+#: cmac_update indexes a table of fewer weights than this with int32, not int64: a batch's
+#: [B x n] index array then stays below glibc's largest heap allocation (32 MB), which is
+#: otherwise mapped afresh and page-faulted in on every step, twice the step's cost on CPU
+#: (docs/performance.md)
+INT32_INDEX_LIMIT = 2**31
 
 
 @dataclass
@@ -218,7 +223,9 @@ def cmac_update(
     num_actions = weight.shape[1]
     n = tiles.shape[1]
     table = weight.view(-1)  # [table_size * A], row-major: (tile, action) -> tile * A + action
-    flat = (tiles.long() * num_actions + actions[:, None]).reshape(-1)  # [B * n]
+    index = torch.int32 if table.numel() < INT32_INDEX_LIMIT else torch.int64
+    flat = torch.add(actions.to(index)[:, None], tiles.to(index), alpha=num_actions)  # [B, n]
+    flat = flat.view(-1)  # [B * n]
     q_sa = table.index_select(0, flat).view(-1, n).sum(dim=1)  # [B]
     delta = targets.to(weight.dtype) - q_sa  # [B]
     step = (lr / n * delta)[:, None].expand(-1, n).reshape(-1)  # [B * n]
@@ -227,7 +234,8 @@ def cmac_update(
     elif flat.numel() * DENSE_UPDATE_RATIO >= table.numel():
         # big batch: each weight's summed steps over its visits, in whole-table passes
         change = torch.zeros_like(table).index_add_(0, flat, step)
-        visits = torch.bincount(flat, minlength=table.numel())
+        one = torch.ones((), dtype=table.dtype, device=table.device).expand(flat.numel())
+        visits = torch.zeros_like(table).index_add_(0, flat, one)  # exact counts below 2**24
         table.add_(change.div_(visits.clamp_(min=1)))
     else:
         # small batch: divide each sample's step by its weight's visits, then add

@@ -1,8 +1,9 @@
 """The learners' hot paths, each form against the other, alternately in one process.
 
 - ``cmac``: the visit-normalised CMAC step's two paths (``cmac_update``): gathering each entry's
-  visit count, against whole-table passes (``index_add_`` of the steps, ``bincount`` of the
-  visits), at several batch sizes; ``DENSE_UPDATE_RATIO`` picks between them.
+  visit count, against whole-table passes (``index_add_`` of the steps and of the visits), at
+  several batch sizes; ``DENSE_UPDATE_RATIO`` picks between them. The whole-table path also
+  with int64 indices (``INT32_INDEX_LIMIT = 0``), as it ran before int32 became the default.
 - ``nearest``: the teammate models' nearest stored state, one ``torch.cdist`` in
   ``use_mm_for_euclid_dist`` mode and a ``min`` against the model's blocked matmul form.
 
@@ -38,13 +39,18 @@ def _alternate(forms: dict[str, Callable[[], object]], rounds: int, repeat: int)
     return {name: statistics.median(t) for name, t in times.items()}
 
 
-def _with_ratio(ratio: float, fn: Callable[[], object]) -> Callable[[], object]:
+def _with(fn: Callable[[], object], **settings: float) -> Callable[[], object]:
+    """``fn`` run with q_function's module constants set to ``settings``, then restored."""
+
     def run():
-        saved, q_function.DENSE_UPDATE_RATIO = q_function.DENSE_UPDATE_RATIO, ratio
+        saved = {name: getattr(q_function, name) for name in settings}
+        for name, value in settings.items():
+            setattr(q_function, name, value)
         try:
             return fn()
         finally:
-            q_function.DENSE_UPDATE_RATIO = saved
+            for name, value in saved.items():
+                setattr(q_function, name, value)
 
     return run
 
@@ -61,15 +67,16 @@ def bench_cmac(rounds: int, features: int = 20, actions: int = 13) -> None:
         def step(tiles=tiles, acts=acts, targets=targets):
             return cmac_update(weight, tiles, acts, targets, 0.1, visit_normalized=True)
 
-        ms = _alternate(
-            {"gather": _with_ratio(0.0, step), "whole-table": _with_ratio(float("inf"), step)},
-            rounds,
-            repeat=5,
-        )
+        forms = {
+            "gather": _with(step, DENSE_UPDATE_RATIO=0.0),
+            "whole-table": _with(step, DENSE_UPDATE_RATIO=float("inf")),
+            "whole-table int64": _with(step, DENSE_UPDATE_RATIO=float("inf"), INT32_INDEX_LIMIT=0),
+        }
+        ms = _alternate(forms, rounds, repeat=5)
         entries = batch * tiles.shape[1]
         print(
             f"cmac B={batch:5d} ({entries / weight.numel():.2f} of the table's entries): "
-            f"gather {ms['gather']:.1f} ms, whole-table {ms['whole-table']:.1f} ms"
+            + ", ".join(f"{name} {t:.1f} ms" for name, t in ms.items())
         )
 
 

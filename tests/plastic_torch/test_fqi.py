@@ -5,7 +5,13 @@ from dataclasses import replace
 import pytest
 import torch
 
-from plastic_torch.fqi import FQIConfig, Transitions, bellman_targets, fitted_q_iteration
+from plastic_torch.fqi import (
+    FQIConfig,
+    Transitions,
+    bellman_targets,
+    fitted_q_iteration,
+    states_to_evaluate,
+)
 from plastic_torch.q_function import QConfig
 from plastic_torch.tile_coding import TileCodingConfig
 
@@ -223,3 +229,56 @@ def test_bad_data_and_configs_raise_errors_naming_the_field():
     good = transitions(outcomes, legal, 5, 2)
     with pytest.raises(ValueError, match="3 actions"):
         fitted_q_iteration(good, QConfig().build(1, 3), FQIConfig(progress=False))
+
+
+def test_next_states_are_looked_up_among_the_stored_states_by_value():
+    # s' of sample 0 is sample 1's state, s' of sample 1 is new, sample 2 is terminal (its s'
+    # is never needed), s' of sample 3 equals sample 0's state (and the new s' of sample 1)
+    state = torch.tensor([[0.1, 0.2], [0.3, 0.4], [0.5, 0.6], [0.7, 0.8]])
+    next_state = torch.tensor([[0.3, 0.4], [0.9, 1.0], [0.3, 0.4], [0.1, 0.2]])
+    data = Transitions(
+        state=state,
+        action=torch.zeros(4, dtype=torch.int64),
+        reward=torch.zeros(4),
+        next_state=next_state,
+        tau=torch.ones(4),
+        done=torch.tensor([False, False, True, False]),
+        legal_next=torch.ones(4, 2, dtype=torch.bool),
+    )
+    extra, next_row = states_to_evaluate(data)
+    assert extra.tolist() == [1]
+    assert next_row.tolist() == [1, 4, 0, 0]
+    rows = torch.cat([state, next_state[extra]])
+    live = ~data.done
+    assert torch.equal(rows[next_row][live], next_state[live])
+
+
+def test_shared_next_states_give_the_values_of_evaluating_every_next_state():
+    # a chain of states, each s' the next sample's s: the residual FQI reports from the shared
+    # rows equals the one computed from Q evaluated on every s' directly
+    g = torch.Generator().manual_seed(0)
+    n = 512
+    cells = torch.randint(0, 40, (n + 1, 3), generator=g).float() / 20 - 1  # [N + 1, 3]
+    data = Transitions(
+        state=cells[:-1],
+        action=torch.randint(0, 3, (n,), generator=g),
+        reward=torch.randn(n, generator=g),
+        next_state=cells[1:],
+        tau=torch.ones(n),
+        done=torch.rand(n, generator=g) < 0.1,
+        legal_next=torch.ones(n, 3, dtype=torch.bool),
+    )
+    config = FQIConfig(iterations=3, batch_size=64, progress=False, probe_size=0)
+    q, history = fitted_q_iteration(data, QConfig(tile_coding=EXACT_TILES), config)
+    extra, next_row = states_to_evaluate(data)
+    assert extra.numel() <= 1  # only the last s' can be new
+    # the last iteration's targets, from Q evaluated on every s' directly
+    q_prev, _ = fitted_q_iteration(
+        data, QConfig(tile_coding=EXACT_TILES), replace(config, iterations=2)
+    )
+    y = bellman_targets(
+        q_prev.q_values(data.next_state), data.reward, data.tau, data.done, data.legal_next, 0.99
+    )
+    q_sa = q_prev.q_values(data.state).gather(1, data.action[:, None]).squeeze(1)
+    residual = float((y - q_sa).square().mean().sqrt())
+    assert history[2]["bellman_residual"] == pytest.approx(residual, rel=1e-6)

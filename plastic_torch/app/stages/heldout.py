@@ -27,7 +27,7 @@ from plastic_torch.app.seeds import derive_seed
 from plastic_torch.app.stages.crossplay import play_rows
 from plastic_torch.app.stages.evaluate import eval_meta
 from plastic_torch.app.stages.methods import run_methods, trial_types
-from plastic_torch.app.stages.train import combined_subsets, fit_entry, load_datasets
+from plastic_torch.app.stages.train import combined_subsets, dataset_sizes, fit_entry
 from plastic_torch.app.task import env_factory, library_meta, load_library, task_spec
 from plastic_torch.contract import TaskSpec
 from plastic_torch.crossplay import CrossPlayResult
@@ -49,20 +49,19 @@ def leave_one_out_combined(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpe
     folder = run_dir.library("library_loo")
     if (folder / "manifest.json").exists():
         return load_library(exp, folder, spec)
-    subsets = combined_subsets(exp, load_datasets(exp, run_dir, spec))
+    types = exp.env.teammates
+    subsets = list(zip(types, combined_subsets(exp, dataset_sizes(exp, run_dir, spec))))
     jobs = [
-        {"exp": exp, "spec": spec, "name": left_out, "model": False}
-        | {"data": torch.cat([d for i, d in enumerate(subsets) if i != k])}
-        for k, left_out in enumerate(exp.env.teammates)
+        {"exp": exp, "spec": spec, "run_dir": run_dir, "name": left_out, "model": False}
+        | {"parts": [part for i, part in enumerate(subsets) if i != k]}
+        for k, left_out in enumerate(types)
     ]
-    del subsets
     fitted = {}
     with make_pool(exp.workers) as pool:
-        for job, (entry, _) in pool.run(fit_entry, jobs):
-            job.pop("data")
+        for _, (entry, _) in pool.run(fit_entry, jobs):
             fitted[entry.name] = entry
             print(f"combined without {entry.name}: fitted in {entry.info['fqi_seconds']} s")
-    entries = [fitted[t] for t in exp.env.teammates]
+    entries = [fitted[t] for t in types]
     library = PolicyLibrary(library_meta(exp, spec), entries)
     library.save(folder)
     return library

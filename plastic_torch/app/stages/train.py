@@ -8,54 +8,81 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDict
+from torch import Tensor
 
 from plastic_torch.app.config import ExperimentConfig, to_toml
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import derive_seed
 from plastic_torch.app.stages.cache import PieceCache
 from plastic_torch.app.task import data_inputs, library_inputs, library_meta, task_spec
-from plastic_torch.collect import load_transitions
+from plastic_torch.collect import finished_shards, load_transitions
 from plastic_torch.contract import TaskSpec
 from plastic_torch.fqi import log_history
 from plastic_torch.library import LibraryEntry, PolicyLibrary
 from plastic_torch.train import fit_policy, fit_teammate_model
 from plastic_torch.workers import make_pool
 
-__all__ = ["combined_subsets", "fit_entry", "load_datasets", "run"]
+__all__ = ["combined_subsets", "dataset_sizes", "fit_entry", "load_datasets", "load_parts", "run"]
+
+
+def _collection(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec, teammate: str) -> dict:
+    """The arguments of :func:`load_transitions` / :func:`finished_shards` for one type."""
+    require = None if exp.train.allow_partial else exp.collect
+    return {
+        "folder": run_dir.data / teammate,
+        "env_version": spec.env_version,
+        "inputs": data_inputs(exp, spec, teammate),
+        "require": require,
+    }
 
 
 def load_datasets(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec) -> list[TensorDict]:
     """Every type's collected transitions, in ``[env] teammates`` order: refused when a type's
     collection is unfinished (unless ``[train] allow_partial``), damaged, or made by another
     env version or from other inputs."""
-    require = None if exp.train.allow_partial else exp.collect
-    return [
-        load_transitions(
-            run_dir.data / t, spec.env_version, data_inputs(exp, spec, t), require=require
-        )
-        for t in exp.env.teammates
-    ]
+    return [load_transitions(**_collection(exp, run_dir, spec, t)) for t in exp.env.teammates]
 
 
-def combined_subsets(exp: ExperimentConfig, datasets: list[TensorDict]) -> list[TensorDict]:
-    """Each type's share of the combined policy's data: ``[train] combined_per_type``
-    transitions drawn without replacement (all when None or fewer), the same draws for the same
-    seed and type order."""
+def dataset_sizes(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec) -> list[int]:
+    """Every type's number of transitions, from the same checks as :func:`load_datasets`
+    without loading the data."""
+    shards = [finished_shards(**_collection(exp, run_dir, spec, t)) for t in exp.env.teammates]
+    return [sum(record["transitions"] for record in s.values()) for s in shards]
+
+
+def combined_subsets(exp: ExperimentConfig, sizes: list[int]) -> list[Tensor | None]:
+    """Which rows of each type's data the combined policy gets, from the types' sizes: ``[train]
+    combined_per_type`` transitions drawn without replacement (None: all, when the setting is
+    None or the type has fewer), the same draws for the same seed and type order."""
     per_type = exp.train.combined_per_type
     generator = torch.Generator().manual_seed(derive_seed(exp.seed, "train.combined"))
     return [
-        d
-        if per_type is None or len(d) <= per_type
-        else d[torch.randperm(len(d), generator=generator)[:per_type]]
-        for d in datasets
+        None
+        if per_type is None or size <= per_type
+        else torch.randperm(size, generator=generator)[:per_type]
+        for size in sizes
     ]
 
 
+def load_parts(job: dict) -> TensorDict:
+    """A fit's data (on the worker that fits it): the rows ``job["parts"]`` names of each
+    type's collection, ``[(teammate, rows or None for all), ...]``, one type in memory at a
+    time, concatenated in that order."""
+    exp, spec, run_dir = job["exp"], job["spec"], job["run_dir"]
+    pieces = []
+    for teammate, rows in job["parts"]:
+        data = load_transitions(**_collection(exp, run_dir, spec, teammate))
+        pieces.append(data if rows is None else data[rows])
+        del data
+    return pieces[0] if len(pieces) == 1 else torch.cat(pieces)
+
+
 def fit_entry(job: dict) -> tuple[LibraryEntry, list[dict]]:
-    """One library entry (runs on a worker): ``{"exp", "spec", "name", "data", "model"}`` ->
-    the entry (FQI policy, and its teammate model when ``model``) and FQI's history; the same
-    on any worker."""
-    exp, spec, name, data = job["exp"], job["spec"], job["name"], job["data"]
+    """One library entry (runs on a worker): ``{"exp", "spec", "run_dir", "name", "parts",
+    "model"}`` -> the entry (FQI policy, and its teammate model when ``model``) fitted on
+    :func:`load_parts` and FQI's history; the same on any worker."""
+    exp, spec, name = job["exp"], job["spec"], job["name"]
+    data = load_parts(job)
     started = time.perf_counter()
     q, history = fit_policy(data, exp.q, exp.fqi, spec.num_actions)
     model = fit_teammate_model(data, exp.model, spec) if job["model"] else None
@@ -74,14 +101,13 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
 
     spec = task_spec(exp)
     with run_dir.stage(exp, "train", spec.env_version):
-        datasets = load_datasets(exp, run_dir, spec)  # refused before any writing
-        combined_data = torch.cat(combined_subsets(exp, datasets))
-        jobs = [{"name": "combined", "data": combined_data, "model": False}]
-        jobs += [{"name": t, "data": d, "model": True} for t, d in zip(exp.env.teammates, datasets)]
-        del combined_data
-        del datasets
+        sizes = dataset_sizes(exp, run_dir, spec)  # refused before any writing
+        types = exp.env.teammates
+        combined = list(zip(types, combined_subsets(exp, sizes), strict=True))
+        jobs = [{"name": "combined", "parts": combined, "model": False}]
+        jobs += [{"name": t, "parts": [(t, None)], "model": True} for t in types]
         for job in jobs:
-            job |= {"exp": exp, "spec": spec}
+            job |= {"exp": exp, "spec": spec, "run_dir": run_dir}
         cache = PieceCache(run_dir.root / ".pieces" / "train")
         key = {"library": library_inputs(exp, spec), "env_version": spec.env_version}
         writer = SummaryWriter(str(run_dir.tensorboard("train")))
@@ -93,16 +119,14 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
                 print(f"{job['name']}: fitted before, kept ({cache.folder})")
         todo = [job for job in jobs if job["name"] not in entries]
         with make_pool(exp.workers) as pool:
-            for job, (entry, history) in pool.run(fit_entry, todo):
-                job.pop("data")  # free each type's data once its fit is back
+            for _, (entry, history) in pool.run(fit_entry, todo):
                 cache.put(entry.name, key, (entry, history))
                 entries[entry.name] = entry
                 log_history(writer, history, f"fqi/{entry.name}")
                 seconds = entry.info["fqi_seconds"]
                 print(f"{entry.name}: {entry.info['transitions']} transitions, {seconds} s")
-        combined = entries.pop("combined")
-        ordered = [entries[t] for t in exp.env.teammates]
-        library = PolicyLibrary(library_meta(exp, spec), ordered, combined=combined)
+        ordered = [entries[t] for t in types]
+        library = PolicyLibrary(library_meta(exp, spec), ordered, combined=entries["combined"])
         out = library.save(run_dir.library())
         writer.close()
         shutil.rmtree(cache.folder, ignore_errors=True)  # the library holds them now
