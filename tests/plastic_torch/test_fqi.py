@@ -269,8 +269,8 @@ def test_shared_next_states_give_the_values_of_evaluating_every_next_state():
         legal_next=torch.ones(n, 3, dtype=torch.bool),
     )
     config = FQIConfig(iterations=3, batch_size=64, progress=False, probe_size=0)
-    q, history = fitted_q_iteration(data, QConfig(tile_coding=EXACT_TILES), config)
-    extra, next_row = states_to_evaluate(data)
+    _, history = fitted_q_iteration(data, QConfig(tile_coding=EXACT_TILES), config)
+    extra, _ = states_to_evaluate(data)
     assert extra.numel() <= 1  # only the last s' can be new
     # the last iteration's targets, from Q evaluated on every s' directly
     q_prev, _ = fitted_q_iteration(

@@ -27,7 +27,7 @@ from plastic_torch.app.seeds import derive_seed
 from plastic_torch.app.stages.crossplay import play_rows
 from plastic_torch.app.stages.evaluate import eval_meta
 from plastic_torch.app.stages.methods import run_methods, trial_types
-from plastic_torch.app.stages.train import combined_subsets, dataset_sizes, fit_entry
+from plastic_torch.app.stages.train import combined_subsets, dataset_sizes, fit_entry, with_data
 from plastic_torch.app.task import env_factory, library_meta, load_library, task_spec
 from plastic_torch.contract import TaskSpec
 from plastic_torch.crossplay import CrossPlayResult
@@ -58,7 +58,8 @@ def leave_one_out_combined(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpe
     ]
     fitted = {}
     with make_pool(exp.workers) as pool:
-        for _, (entry, _) in pool.run(fit_entry, jobs):
+        for job, (entry, _) in pool.run(fit_entry, with_data(jobs, exp.workers.backend)):
+            job.pop("data", None)
             fitted[entry.name] = entry
             print(f"combined without {entry.name}: fitted in {entry.info['fqi_seconds']} s")
     entries = [fitted[t] for t in types]

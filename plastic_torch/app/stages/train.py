@@ -22,7 +22,15 @@ from plastic_torch.library import LibraryEntry, PolicyLibrary
 from plastic_torch.train import fit_policy, fit_teammate_model
 from plastic_torch.workers import make_pool
 
-__all__ = ["combined_subsets", "dataset_sizes", "fit_entry", "load_datasets", "load_parts", "run"]
+__all__ = [
+    "combined_subsets",
+    "dataset_sizes",
+    "fit_entry",
+    "load_datasets",
+    "load_parts",
+    "run",
+    "with_data",
+]
 
 
 def _collection(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec, teammate: str) -> dict:
@@ -65,9 +73,14 @@ def combined_subsets(exp: ExperimentConfig, sizes: list[int]) -> list[Tensor | N
 
 
 def load_parts(job: dict) -> TensorDict:
-    """A fit's data (on the worker that fits it): the rows ``job["parts"]`` names of each
-    type's collection, ``[(teammate, rows or None for all), ...]``, one type in memory at a
-    time, concatenated in that order."""
+    """A fit's data: the rows ``job["parts"]`` names of each type's collection, ``[(teammate,
+    rows or None for all), ...]``, one type in memory at a time, concatenated in that order.
+
+    On one machine the worker that fits it reads them from the run folder, so the driver
+    holds no data; a Ray job carries its data (:func:`with_data`), as Ray's workers may not
+    share the driver's disk."""
+    if "data" in job:
+        return job["data"]
     exp, spec, run_dir = job["exp"], job["spec"], job["run_dir"]
     pieces = []
     for teammate, rows in job["parts"]:
@@ -75,6 +88,12 @@ def load_parts(job: dict) -> TensorDict:
         pieces.append(data if rows is None else data[rows])
         del data
     return pieces[0] if len(pieces) == 1 else torch.cat(pieces)
+
+
+def with_data(jobs: list[dict], backend: str) -> list[dict]:
+    """The jobs, each with its data loaded in when the workers are Ray's (see
+    :func:`load_parts`)."""
+    return [job | {"data": load_parts(job)} for job in jobs] if backend == "ray" else jobs
 
 
 def fit_entry(job: dict) -> tuple[LibraryEntry, list[dict]]:
@@ -119,7 +138,8 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
                 print(f"{job['name']}: fitted before, kept ({cache.folder})")
         todo = [job for job in jobs if job["name"] not in entries]
         with make_pool(exp.workers) as pool:
-            for _, (entry, history) in pool.run(fit_entry, todo):
+            for job, (entry, history) in pool.run(fit_entry, with_data(todo, exp.workers.backend)):
+                job.pop("data", None)  # free a type's data once its fit is back
                 cache.put(entry.name, key, (entry, history))
                 entries[entry.name] = entry
                 log_history(writer, history, f"fqi/{entry.name}")

@@ -313,3 +313,41 @@ def test_an_interrupted_training_fits_only_what_it_had_not_finished(tmp_path, mo
     ):
         assert a.name == b.name
         torch.testing.assert_close(a.q.state_dict(), b.q.state_dict(), rtol=0, atol=0)
+
+
+def test_fits_read_their_rows_one_type_at_a_time_and_ray_jobs_carry_them(tmp_path):
+    from plastic_torch.app.config import load_experiment
+    from plastic_torch.app.run_dir import RunDir
+    from plastic_torch.app.stages.train import (
+        combined_subsets,
+        dataset_sizes,
+        load_parts,
+        with_data,
+    )
+    from plastic_torch.app.task import data_inputs, task_spec
+
+    exp = load_experiment(None, ["train.combined_per_type=4", "train.allow_partial=true"])
+    spec, run_dir = task_spec(exp), RunDir(tmp_path)
+    config = CollectConfig(episodes=20, num_envs=4, shard_episodes=10, frames_per_batch=2)
+    types = exp.env.teammates
+    for i, t in enumerate(types):  # type i's rows hold x = 10 i + 0..5
+        data = TensorDict({"x": torch.arange(6.0) + 10 * i}, batch_size=[6])
+        inputs = data_inputs(exp, spec, t)
+        write_shard(run_dir.data / t, config, 0, data, env_version=spec.env_version, inputs=inputs)
+
+    sizes = dataset_sizes(exp, run_dir, spec)
+    assert sizes == [6] * len(types)
+    rows = combined_subsets(exp, sizes)
+    assert all(torch.equal(r, again) for r, again in zip(rows, combined_subsets(exp, sizes)))
+    job = {"exp": exp, "spec": spec, "run_dir": run_dir, "parts": list(zip(types, rows))}
+    combined = load_parts(job)["x"].view(len(types), 4)  # 4 distinct rows of each type, in order
+    for i, block in enumerate(combined):
+        assert torch.equal(block, rows[i].float() + 10 * i)
+        assert block.unique().numel() == 4
+    assert torch.equal(load_parts(job | {"parts": [(types[2], None)]})["x"], torch.arange(6.0) + 20)
+
+    # on this machine the worker reads the data; a Ray job carries it (no shared disk needed)
+    assert "data" not in with_data([job], "processes")[0]
+    carried = with_data([job], "ray")[0]
+    assert torch.equal(carried["data"]["x"], combined.reshape(-1)) and "data" not in job
+    assert load_parts(carried) is carried["data"]
