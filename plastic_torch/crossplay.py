@@ -90,6 +90,27 @@ class CrossPlayResult:
             out[column] = bool(gap > 2 * se)
         return out
 
+    def values(self, names: list[str]) -> torch.Tensor:
+        """``[E, E]`` float fractions of the per-type block in ``names``' order (row: the policy
+        of ``names[i]``, column: teammates of type ``names[j]``): what ``uses_cross_play``
+        selectors are given. KeyError naming the names the matrix lacks."""
+        missing = [n for n in names if n not in self.rows or n not in self.columns]
+        if missing:
+            raise KeyError(f"the cross-play matrix has no row or column for {missing}")
+        rows = [self.rows.index(n) for n in names]
+        columns = [self.columns.index(n) for n in names]
+        return self.fraction[rows][:, columns].float()
+
+    @classmethod
+    def from_dict(cls, data: dict) -> CrossPlayResult:
+        """The inverse of :meth:`to_dict` (the derived fields are recomputed)."""
+        return cls(
+            list(data["rows"]),
+            list(data["columns"]),
+            torch.tensor(data["goals"], dtype=torch.long),
+            torch.tensor(data["episodes"], dtype=torch.long),
+        )
+
     def decomposition(self) -> dict | None:
         """The per-type block (policy i trained with type i, with type j) as a two-way additive
         model plus interaction: ``M[i, j] = mean + quality[i] + strength[j] + e[i, j]``, the

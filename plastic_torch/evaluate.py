@@ -153,9 +153,9 @@ def run_trials(
             idx = done.nonzero().squeeze(1)
             goal = out.get("status").reshape(-1).cpu() == spec.goal_status
             scored[idx, played[idx]] = goal[idx]
+            selector.end_episode(goal, done)  # before the log: a selector may learn from goals
             if belief_log is not None:
                 belief_log[idx, played[idx]] = selector.belief[idx]
-            selector.end_episode(goal, done)
             played = played + done.long()
             if progress is not None:
                 progress(int(done.sum()))

@@ -14,8 +14,10 @@ what it is told:
 The baselines: ``correct`` (knows the type: upper bound), ``random`` (one random library policy per
 trial: lower bound), ``combined`` (one policy over every type's data), ``bandit`` (epsilon-greedy
 over the library, one pick per episode, reward = scored, epsilon from 0.1 down to 0 over the
-trial) and ``plastic`` (Algorithm 1); beyond the paper, ``bayes`` (the exact posterior). Register
-another with ``@register_selector("name")``.
+trial) and ``plastic`` (Algorithm 1); beyond the paper, ``bayes`` (the exact posterior) and
+``plastic_returns`` (Algorithm 1's beliefs, also weighed by the goals it observes, acting for the
+highest expected return). Register another with ``@register_selector("name")``; a selector that
+sets ``uses_cross_play`` is given ``values=`` the library's cross-play matrix.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ __all__ = [
     "FixedSelector",
     "PlasticSelector",
     "RandomSelector",
+    "ReturnsSelector",
     "Selector",
     "argmax_random_ties",
     "belief_update",
@@ -102,6 +105,9 @@ class Selector:
     """Base class: subclasses override what they need (defaults learn nothing)."""
 
     name = "selector"
+    #: True: :func:`make_selector` must be given ``values``, the ``[E, E]`` cross-play fractions
+    #: of the library (row: the entry's policy, column: the entry's teammate type)
+    uses_cross_play = False
 
     def __init__(self, num_entries: int, episodes: int, seed: int = 0) -> None:
         self.num_entries = num_entries
@@ -318,6 +324,89 @@ class BayesSelector(PlasticSelector):
         updated = updated - updated.logsumexp(dim=1, keepdim=True)
         self.log_belief = torch.where(mask[:, None], updated, self.log_belief)
         self.belief = self.log_belief.exp()
+
+
+@register_selector("plastic_returns")
+class ReturnsSelector(PlasticSelector):
+    """Not in the paper: PLASTIC-Policy that also weighs the goals it observes, and acts for the
+    highest expected return instead of with the most likely type's policy.
+
+    It knows the library's cross-play matrix ``values`` [E, E]: ``values[i, j]``, the fraction of
+    episodes that scored with policy i and teammates of type j (measured by ``plastic
+    crossplay`` on episodes of their own). Its beliefs over the types start as PLASTIC's and
+    move with each decision as in Algorithm 1; after each episode they also take the exact
+    Bayes step of its outcome, ``b_j *= p_j`` for a goal and ``1 - p_j`` for none, where
+    ``p_j = sum_i w_i values[i, j]`` and ``w`` is the share of the episode's options (the
+    decisions it was told the outcome of, :meth:`observe`) played with each policy; ``p`` is
+    clamped to [``floor``, 1 - ``floor``], since the matrix is an estimate and one episode should
+    not rule a type out. It acts with ``argmax_i sum_j b_j values[i, j]`` over the allowed
+    policies (the values unclamped).
+
+    With a type of the library's whose own policy is best for it, it acts as PLASTIC does once
+    the beliefs are sure; with teammates that move like one type but play better with another
+    type's policy (a held-out team), their goals, not only their moves, decide.
+    """
+
+    uses_cross_play = True
+
+    def __init__(
+        self,
+        num_entries: int,
+        episodes: int,
+        seed: int = 0,
+        eta: float = 0.1,
+        values: torch.Tensor | None = None,
+        floor: float = 0.02,
+    ):
+        super().__init__(num_entries, episodes, seed, eta)
+        if values is None:
+            raise ValueError(
+                "plastic_returns needs values=, the library's cross-play matrix (run `plastic "
+                "crossplay` first)"
+            )
+        values = torch.as_tensor(values, dtype=torch.float32, device="cpu")
+        if values.shape != (num_entries, num_entries) or not bool(
+            ((values >= 0) & (values <= 1)).all()
+        ):
+            raise ValueError(
+                f"values must be [{num_entries}, {num_entries}] fractions in [0, 1] (policies x "
+                f"types); got shape {tuple(values.shape)}"
+            )
+        if not 0.0 < floor < 0.5:
+            raise ValueError(f"floor = {floor}: must lie in (0, 0.5)")
+        self.values = values  # [E policies, E types]
+        self.floor = floor
+
+    def start_trials(self, true_types: torch.Tensor, allowed: torch.Tensor | None = None) -> None:
+        super().start_trials(true_types, allowed)
+        self.decisions = torch.zeros(self.true_types.shape[0], self.num_entries)  # [N, E]
+
+    def expected_return(self) -> torch.Tensor:  # [N, E]: each policy's, under the beliefs
+        return self.belief @ self.values.T
+
+    def choose(self) -> torch.Tensor:
+        return argmax_random_ties(self.expected_return(), self.allowed, self.tiebreak)
+
+    def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
+        # the policy that played the option just observed: the beliefs have not moved since
+        # the choice that started it (the last update was the previous observe or episode end)
+        rows = mask.nonzero().squeeze(1)
+        self.decisions[rows, self.choose()[rows]] += 1
+        super().observe(likelihood, mask)
+
+    def end_episode(self, scored: torch.Tensor, mask: torch.Tensor | None = None) -> None:
+        mask = torch.ones_like(scored, dtype=torch.bool) if mask is None else mask
+        # w [N, E]: the share of the episode's decisions per policy (the current choice if none)
+        told = self.decisions.sum(dim=1, keepdim=True)
+        now = torch.nn.functional.one_hot(self.choose(), self.num_entries).float()
+        w = torch.where(told > 0, self.decisions / told.clamp_min(1), now)
+        p = (w @ self.values).clamp(self.floor, 1.0 - self.floor)  # [N, E types]: P(goal)
+        step = torch.where(scored[:, None].bool(), p, 1.0 - p)
+        updated = self.belief * step
+        updated = updated / updated.sum(dim=1, keepdim=True).clamp_min(1e-30)
+        self.belief = torch.where(mask[:, None], updated, self.belief)
+        self.decisions[mask] = 0.0
+        super().end_episode(scored, mask)
 
 
 def _check_likelihoods(likelihood: torch.Tensor, mask: torch.Tensor) -> None:

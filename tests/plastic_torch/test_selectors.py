@@ -231,3 +231,113 @@ def test_bayes_is_the_exact_posterior_by_hand():
     plastic.observe(p1, torch.tensor([True]))
     plastic.observe(p2, torch.tensor([True]))
     assert bayes.belief[0, 0] > plastic.belief[0, 0] + 0.3
+
+
+VALUES = torch.tensor([[0.8, 0.2], [0.3, 0.6]])  # [policy, type]: each type's own policy is best
+
+
+def _returns(values=VALUES, **kwargs):
+    return make_selector("plastic_returns", values.shape[0], 10, values=values, **kwargs)
+
+
+def test_plastic_returns_acts_for_the_highest_expected_return_and_weighs_goals_by_hand():
+    selector = _returns()
+    selector.start_trials(torch.tensor([1]))
+    # uniform beliefs: policy 0 expects 0.5 * 0.8 + 0.5 * 0.2 = 0.50, policy 1 0.45
+    assert torch.allclose(selector.expected_return(), torch.tensor([[0.50, 0.45]]))
+    assert selector.choose().item() == 0
+    # an episode played with policy 0 that did not score: b *= 1 - values[0] = [0.2, 0.8]
+    selector.observe(torch.ones(1, 2), torch.tensor([True]))  # moves that tell nothing
+    selector.end_episode(torch.tensor([False]))
+    assert torch.allclose(selector.belief, torch.tensor([[0.2, 0.8]]))
+    # now policy 1 expects 0.2 * 0.3 + 0.8 * 0.6 = 0.54 against policy 0's 0.32
+    assert torch.allclose(selector.expected_return(), torch.tensor([[0.32, 0.54]]))
+    assert selector.choose().item() == 1
+    # a goal with policy 1: b *= values[1] = [0.3, 0.6]
+    selector.observe(torch.ones(1, 2), torch.tensor([True]))
+    selector.end_episode(torch.tensor([True]))
+    raw = torch.tensor([0.2 * 0.3, 0.8 * 0.6])
+    assert torch.allclose(selector.belief[0], raw / raw.sum())
+
+
+def test_plastic_returns_weighs_an_episode_by_the_policies_that_played_it():
+    selector = _returns()
+    selector.start_trials(torch.tensor([0]))
+    told = torch.tensor([True])
+    # as run_trials plays: choose() starts an option, observe() is told of its end. Movement
+    # against type 0 makes b = [0.9^k, 1] / sum after k options; policy 0 expects 0.500, 0.484,
+    # 0.469, 0.453 and policy 1 0.450, 0.458, 0.466, 0.474 for k = 0..3
+    played = []
+    for _ in range(4):
+        played.append(selector.choose().item())
+        selector.observe(torch.tensor([[0.0, 1.0]]), told)
+    played.append(selector.choose().item())
+    selector.observe(torch.tensor([[1.0, 1.0]]), told)  # the option that ends the episode
+    assert played == [0, 0, 0, 1, 1]
+    assert selector.decisions.tolist() == [[3.0, 2.0]]
+    belief = selector.belief.clone()
+    selector.end_episode(torch.tensor([True]))
+    # p = 0.6 * values[0] + 0.4 * values[1] = [0.60, 0.36]
+    raw = belief[0] * torch.tensor([0.60, 0.36])
+    assert torch.allclose(selector.belief[0], raw / raw.sum())
+    assert selector.decisions.sum() == 0  # counted afresh each episode
+    # an episode it was told nothing of is weighed by the policy it would act with
+    belief = selector.belief.clone()
+    now = selector.choose().item()
+    selector.end_episode(torch.tensor([False]))
+    raw = belief[0] * (1 - VALUES[now])
+    assert torch.allclose(selector.belief[0], raw / raw.sum())
+
+
+def test_plastic_returns_acts_on_the_values_it_is_given_and_clamps_only_the_goal_step():
+    values = torch.tensor([[0.0, 0.0], [0.01, 0.0]])
+    selector = _returns(values)
+    selector.start_trials(torch.tensor([0]))
+    assert selector.choose().item() == 1  # expects 0.005 against 0.0: no clamp ties them
+    # a goal with policy 1: p = values[1] = [0.01, 0.0] clamped to [0.02, 0.02], so one goal
+    # does not rule type 1 out (unclamped, b would be [1, 0])
+    selector.end_episode(torch.tensor([True]))
+    assert torch.allclose(selector.belief, torch.tensor([[0.5, 0.5]]))
+
+
+def test_plastic_returns_moves_its_beliefs_with_the_moves_as_plastic_does():
+    plastic, returns = make_selector("plastic", 2, 10), _returns()
+    gen = torch.Generator().manual_seed(3)
+    for selector in (plastic, returns):
+        selector.start_trials(torch.tensor([0, 1, 1]))
+    for _ in range(20):
+        p, mask = torch.rand(3, 2, generator=gen), torch.rand(3, generator=gen) < 0.7
+        plastic.observe(p, mask)
+        returns.observe(p, mask)
+    assert torch.allclose(plastic.belief, returns.belief)
+
+
+def test_plastic_returns_takes_the_policy_that_plays_best_with_the_believed_type():
+    # type 0's own policy is worse with it than policy 1: PLASTIC takes 0, this takes 1
+    values = torch.tensor([[0.30, 0.2], [0.45, 0.6]])
+    plastic, returns = make_selector("plastic", 2, 10), _returns(values)
+    for selector in (plastic, returns):
+        selector.start_trials(torch.tensor([0]))
+        for _ in range(30):
+            selector.observe(torch.tensor([[0.9, 0.1]]), torch.tensor([True]))
+    assert returns.belief[0, 0] > 0.9
+    assert plastic.choose().item() == 0 and returns.choose().item() == 1
+
+
+def test_plastic_returns_never_uses_an_entry_its_library_lacks_and_needs_its_values():
+    values = torch.tensor([[0.9, 0.9, 0.9], [0.1, 0.2, 0.3], [0.2, 0.1, 0.3]])
+    selector = make_selector("plastic_returns", 3, 10, values=values)
+    allowed = torch.tensor([[False, True, True]])  # policy 0 would be best for every type
+    selector.start_trials(torch.tensor([0]), allowed)
+    for scored in (True, False, True):
+        assert selector.choose().item() != 0
+        selector.end_episode(torch.tensor([scored]))
+    assert selector.belief[0, 0] == 0
+    assert SELECTORS["plastic_returns"].uses_cross_play
+    assert not SELECTORS["plastic"].uses_cross_play
+    with pytest.raises(ValueError, match="crossplay"):
+        make_selector("plastic_returns", 3, 10)
+    with pytest.raises(ValueError, match="values must be"):
+        make_selector("plastic_returns", 3, 10, values=torch.ones(2, 2))
+    with pytest.raises(ValueError, match="values must be"):
+        make_selector("plastic_returns", 2, 10, values=torch.tensor([[1.5, 0.0], [0.0, 0.0]]))

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+import torch
 from tqdm import tqdm
 
 from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
@@ -17,11 +20,11 @@ from plastic_torch.app.task import env_factory, library_inputs, load_library, ta
 from plastic_torch.contract import TaskSpec
 from plastic_torch.crossplay import CrossPlayResult, cross_play, write_cross_play
 from plastic_torch.files import check_writable
-from plastic_torch.library import PolicyLibrary
+from plastic_torch.library import MANIFEST, PolicyLibrary
 from plastic_torch.q_function import masked_max
 from plastic_torch.workers import chunk_slices, make_pool
 
-__all__ = ["actors", "play_rows", "run"]
+__all__ = ["actors", "library_values", "play_rows", "run"]
 
 
 def actors(exp: ExperimentConfig, spec: TaskSpec, library: PolicyLibrary) -> dict[str, Callable]:
@@ -58,6 +61,35 @@ def play_rows(job: dict) -> CrossPlayResult:
         spec=spec,
         progress=job.get("progress"),
     )
+
+
+def library_values(
+    exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec, library: PolicyLibrary
+) -> torch.Tensor:
+    """``[E, E]`` the library's cross-play fractions from ``crossplay.json`` in the results
+    folder, or else in the run's default one (for the selectors that use them); ValueError,
+    naming the file and what to run, when it is missing or was played with another library
+    (another ``manifest.json``: retrained, or written before the files named their library)."""
+    folders = list(dict.fromkeys([run_dir.results(exp.evaluate.results), run_dir.results()]))
+    path = next((f / "crossplay.json" for f in folders if (f / "crossplay.json").exists()), None)
+    if path is None:
+        where = " or ".join(str(f) for f in folders)
+        raise ValueError(f"no crossplay.json in {where}: run `plastic crossplay` first")
+    data = json.loads(path.read_text())
+    if data.get("meta", {}).get("library_manifest") != library_fingerprint(run_dir.library()):
+        raise ValueError(
+            f"{path} was played with another library than {run_dir.library()}: rerun "
+            "`plastic crossplay` with this config"
+        )
+    try:
+        return CrossPlayResult.from_dict(data).values(library.names)
+    except KeyError as error:
+        raise ValueError(f"{path}: {error.args[0]}") from None
+
+
+def library_fingerprint(folder: Path) -> str:
+    """The SHA-1 of a library's ``manifest.json`` (its time, entries and files' records)."""
+    return hashlib.sha1((folder / MANIFEST).read_bytes()).hexdigest()
 
 
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
@@ -100,7 +132,9 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
                     bar.update(1)
         parts = [parts[c] for c in range(len(slices))]
         result = CrossPlayResult.stack(parts)  # rows in order, library.names columns
-    meta = {"seed": exp.seed, "experiment": exp.name, "episodes": episodes, "provenance": record}
+    meta = {"seed": exp.seed, "experiment": exp.name, "episodes": episodes}
+    meta |= {"library": key["library"], "library_manifest": library_fingerprint(run_dir.library())}
+    meta |= {"provenance": record}
     paths = write_cross_play(result, out, meta)
     wins = result.diagonal_wins()
     print(

@@ -8,7 +8,13 @@ from plastic_torch.app.config import ExperimentConfig
 from plastic_torch.app.reports.evaluation import log_evaluation, write_report
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.stages.cache import PieceCache
-from plastic_torch.app.stages.methods import check_methods, run_methods, trial_types
+from plastic_torch.app.stages.crossplay import library_values
+from plastic_torch.app.stages.methods import (
+    check_methods,
+    run_methods,
+    trial_types,
+    uses_cross_play,
+)
 from plastic_torch.app.task import library_inputs, load_library, task_spec
 from plastic_torch.files import check_writable
 
@@ -30,7 +36,8 @@ def eval_meta(exp: ExperimentConfig, run_dir: RunDir, record: dict, **extra) -> 
 
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     """Every ``[evaluate] methods`` over the same trials -> ``results.{json,csv}``,
-    ``table.md``, ``fraction_scored.png``, ``beliefs.png`` in the results folder."""
+    ``table.md``, ``fraction_scored.png``, ``beliefs.png`` in the results folder. A method that
+    uses the cross-play matrix (``plastic_returns``) reads the folder's ``crossplay.json``."""
     spec = task_spec(exp)
     settings = exp.evaluate
     check_methods(settings.methods)
@@ -40,6 +47,9 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         types = trial_types(exp, settings.trials, len(library))
         cache = PieceCache(out / ".pieces" / "evaluate")
         key = {"experiment": exp.name, "library": library_inputs(exp, spec)}
+        values = None
+        if uses_cross_play(settings.methods):
+            values = library_values(exp, run_dir, spec, library)
         results = run_methods(
             exp,
             spec,
@@ -50,6 +60,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             settings.episodes,
             cache=cache,
             key=key,
+            values=values,
         )
         log_evaluation(run_dir.tensorboard("evaluate"), results)
     # written once the stage's record is complete (wall time, peak memory)

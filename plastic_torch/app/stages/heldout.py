@@ -7,7 +7,10 @@
 
 Each also plays every fixed library policy with every held-out team (``[crossplay] episodes``
 per cell) and reports each method's regret to the best of them (``oracle.{md,json}``,
-:mod:`plastic_torch.app.reports.oracle`).
+:mod:`plastic_torch.app.reports.oracle`). ``plastic_returns``, beyond the paper, is given the
+library's policies' rates with the library's own types (played first; the same matrix is the
+leave-one-out oracle's), never a sampled team's: with the leave-one-out trials its belief in
+the left-out type is 0, so that type's column never weighs.
 """
 
 from __future__ import annotations
@@ -39,8 +42,10 @@ from plastic_torch.workers import chunk_slices, make_pool
 
 __all__ = ["fixed_policy_rates", "leave_one_out_combined", "run"]
 
-SAMPLED_METHODS = ("plastic", "combined", "bandit", "random")
-LEAVE_ONE_OUT_METHODS = ("plastic", "bandit", "random")  # + the leave-one-out combined
+# plastic_returns (beyond the paper) is given the library's own cross-play, never the held-out
+# teams' rates (those are the oracle's)
+SAMPLED_METHODS = ("plastic", "plastic_returns", "combined", "bandit", "random")
+LEAVE_ONE_OUT_METHODS = ("plastic", "plastic_returns", "bandit", "random")  # + the LOO combined
 
 
 def leave_one_out_combined(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec):
@@ -99,16 +104,29 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         library = load_library(exp, run_dir.library(), spec)
         generator = torch.Generator().manual_seed(derive_seed(exp.seed, "heldout.styles"))
         styles = sample_teams(exp.heldout.types, generator)
+        print("== the library's policies with its own types (plastic_returns' values) ==")
+        fixed_loo = fixed_policy_rates(exp, spec, library, library.names, library.names)
+        values = fixed_loo.values(library.names)
         print(f"== held out: {len(styles)} sampled teams ==")
         types = trial_types(exp, trials, len(styles))
-        sampled = run_methods(exp, spec, library, styles, SAMPLED_METHODS, types, episodes)
+        sampled = run_methods(
+            exp, spec, library, styles, SAMPLED_METHODS, types, episodes, values=values
+        )
 
         print("== held out: leave one type out ==")
         types = trial_types(exp, trials, len(library))
         allowed = torch.ones(len(types), len(library), dtype=torch.bool)
         allowed[torch.arange(len(types)), types] = False
         loo = run_methods(
-            exp, spec, library, library.names, LEAVE_ONE_OUT_METHODS, types, episodes, allowed
+            exp,
+            spec,
+            library,
+            library.names,
+            LEAVE_ONE_OUT_METHODS,
+            types,
+            episodes,
+            allowed,
+            values=values,
         )
         loo_combined = leave_one_out_combined(exp, run_dir, spec)
         started = time.perf_counter()
@@ -126,11 +144,10 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             f"combined  mean fraction scored {combined.fraction.mean():.3f} "
             f"({time.perf_counter() - started:.0f} s)"
         )
-        loo.insert(1, combined)
+        loo.insert(2, combined)
         print("== fixed library policies with the held-out teams (the oracle) ==")
         held_out = [f"sampled team {k}" for k in range(len(styles))]
         fixed_sampled = fixed_policy_rates(exp, spec, library, styles, held_out)
-        fixed_loo = fixed_policy_rates(exp, spec, library, library.names, library.names)
     styles_meta = [asdict(s) for s in styles]
     meta = eval_meta(
         exp,

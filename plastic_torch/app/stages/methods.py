@@ -18,7 +18,7 @@ from plastic_torch.library import PolicyLibrary
 from plastic_torch.selectors import SELECTORS, make_selector
 from plastic_torch.workers import chunk_slices, make_pool
 
-__all__ = ["check_methods", "down_one", "run_methods", "trial_types"]
+__all__ = ["check_methods", "down_one", "run_methods", "trial_types", "uses_cross_play"]
 
 
 def trial_types(exp: ExperimentConfig, trials: int, num_types: int) -> torch.Tensor:
@@ -32,6 +32,11 @@ def check_methods(methods) -> None:
     unknown = [m for m in methods if m != "down_one" and m not in SELECTORS]
     if unknown:
         raise ValueError(f"unknown method(s) {unknown}; registered: {sorted(SELECTORS)}, down_one")
+
+
+def uses_cross_play(methods) -> bool:
+    """Does any of ``methods`` need the library's cross-play matrix (``values``)?"""
+    return any(getattr(SELECTORS.get(m), "uses_cross_play", False) for m in methods)
 
 
 def down_one(exp: ExperimentConfig, spec: TaskSpec, trials: int, episodes: int) -> EvalResult:
@@ -54,11 +59,13 @@ def _trials_chunk(job: dict) -> EvalResult:
     exp, library, chunk = job["exp"], job["library"], job["chunk"]
     if job["method"] == "down_one":
         return down_one(exp, job["spec"], job["trials"], job["episodes"])
+    values = {"values": job["values"]} if SELECTORS[job["method"]].uses_cross_play else {}
     selector = make_selector(
         job["method"],
         len(library),
         job["episodes"],
         seed=derive_seed(exp.seed, "eval.selector", chunk),
+        **values,
     )
     return run_trials(
         env_factory(exp, job["teammates"]),
@@ -91,6 +98,8 @@ def _piece_key(exp: ExperimentConfig, job: dict, key: dict | None) -> dict:
     piece |= {"episodes": job["episodes"]}
     if job["method"] == "down_one":  # its own trial types, from its own seed stream
         return {**piece, "trials": job["trials"], "teammates": [repr(t) for t in exp.env.teammates]}
+    if SELECTORS[job["method"]].uses_cross_play:
+        piece |= {"values": job["values"].tolist()}
     return {
         **piece,
         "chunks": job["chunks"],
@@ -111,15 +120,21 @@ def run_methods(
     allowed: torch.Tensor | None = None,
     cache: PieceCache | None = None,
     key: dict | None = None,
+    values: torch.Tensor | None = None,
 ) -> list[EvalResult]:
     """Each of ``methods`` (``down_one`` included) over the same trials ``types`` [N]; each
     selector's trials run as ``[workers] chunks`` chunks (chunk c from seeds of its own; one
     chunk reproduces the single-process run), Down One as one job of its own, all on the
     ``[workers]`` pool. Given a ``cache``, each finished job is kept with ``key`` (what else the
-    results depend on) and a later call reuses it."""
+    results depend on) and a later call reuses it. ``values`` [E, E]: the library's cross-play
+    fractions, for the selectors that use them (``uses_cross_play``)."""
     check_methods(methods)
+    if uses_cross_play(methods) and values is None:
+        needing = [m for m in methods if uses_cross_play([m])]
+        raise ValueError(f"{needing} need the library's cross-play matrix: run `plastic crossplay`")
     slices = chunk_slices(len(types), exp.workers.chunks)
     common = {"exp": exp, "spec": spec, "library": library, "teammates": teammates}
+    common |= {"values": values}
     # Down One first: the largest single job (every trial's episodes in one batch)
     jobs = [
         {**common, "method": "down_one", "chunk": 0, "trials": len(types), "episodes": episodes}

@@ -142,7 +142,12 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert q.shape == (2, 16, 11) and torch.isfinite(q).all()
     # tensorboard run with the config as text
     assert list((tmp_path / "runs" / "t__0" / "tb").glob("train__*/events.out.tfevents*"))
+    # plastic_returns needs the library's cross-play: refused, by name, before any
+    proc = _plastic(["evaluate", "--config", "exp.toml", "--methods", "plastic_returns"], tmp_path)
+    assert proc.wait(timeout=600) == 2 and "run `plastic crossplay`" in proc.stderr.read()
     # reproduce resumes: collection and training are done, so it evaluates and cross-plays
+    # (first, since plastic_returns is asked for)
+    methods = {"plastic", "correct", "random", "combined", "bandit", "down_one", "plastic_returns"}
     proc = _plastic(
         [
             "reproduce",
@@ -154,13 +159,14 @@ def test_collect_train_and_load_the_library(tmp_path):
             "3",
             "--cross-play-episodes",
             "10",
+            "--methods",
+            *sorted(methods),
         ],
         tmp_path,
     )
     assert proc.wait(timeout=600) == 0, proc.stderr.read()
     results = tmp_path / "runs" / "t__0" / "results"
     summary = json.loads((results / "results.json").read_text())
-    methods = {"plastic", "correct", "random", "combined", "bandit", "down_one"}
     assert set(summary["fraction"]) == methods
     assert all(len(v) == 3 and all(0 <= x <= 1 for x in v) for v in summary["fraction"].values())
     assert set(summary["p_values_plastic_vs"]) == methods - {"plastic"}
@@ -174,6 +180,13 @@ def test_collect_train_and_load_the_library(tmp_path):
         assert f"{fraction[0]:.3f} ± {se[0]:.3f}" in row
         assert f"| {sum(fraction) / 3:.3f} |" in row
     cross = json.loads((results / "crossplay.json").read_text())
+    assert cross["meta"]["library"] == library.meta.extra["inputs"]
+    # plastic_returns refuses a cross-play of another library
+    cross["meta"]["library_manifest"] = "0" * 40
+    (results / "crossplay.json").write_text(json.dumps(cross))
+    argv = ["evaluate", "--config", "exp.toml", "--methods", "plastic_returns", "--results", "r"]
+    proc = _plastic(argv, tmp_path)
+    assert proc.wait(timeout=600) == 2 and "another library" in proc.stderr.read()
     assert cross["rows"] == ["playmaker", "soloist", "combined", "random", "heuristic"]
     assert cross["columns"] == ["playmaker", "soloist"] and cross["episodes"][0] == [10, 10]
     cross_table = (results / "crossplay.md").read_text()
@@ -198,7 +211,13 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert proc.wait(timeout=600) == 0, proc.stderr.read()
     for setting in ("heldout_sampled", "heldout_leave_one_out"):
         held = json.loads((results / setting / "results.json").read_text())
-        assert set(held["fraction"]) == {"plastic", "combined", "bandit", "random"}
+        assert set(held["fraction"]) == {
+            "plastic",
+            "plastic_returns",
+            "combined",
+            "bandit",
+            "random",
+        }
         assert held["meta"]["held_out"] == setting.removeprefix("heldout_")
         assert held["plastic_top_pick"] == {}  # the true type is not in the trial's library
         assert "top pick" not in (results / setting / "table.md").read_text()
@@ -211,7 +230,7 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert fixed["rows"] == ["playmaker", "soloist"] and len(fixed["columns"]) == 3
     assert fixed["episodes"] == [[10] * 3] * 2  # [crossplay] episodes per cell
     assert [t["oracle"] for t in oracle["teams"]] == [max(c) for c in zip(*fixed["fraction"])]
-    assert set(oracle["methods"]) == {"plastic", "combined", "bandit", "random"}
+    assert set(oracle["methods"]) == {"plastic", "plastic_returns", "combined", "bandit", "random"}
     loo_oracle = json.loads((results / "heldout_leave_one_out" / "oracle.json").read_text())
     own = loo_oracle["fixed_policies"]["fraction"]  # [policy, type]: a type's own is shut out
     assert [t["oracle"] for t in loo_oracle["teams"]] == [own[1][0], own[0][1]]

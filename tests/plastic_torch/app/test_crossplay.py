@@ -107,3 +107,15 @@ def test_written_files_agree_with_the_result(tmp_path):
     assert data["decomposition"]["correct"] == pytest.approx(0.5)  # (0.5 + 0.4 + 0.6) / 3
     assert "Correct (its diagonal) 0.500 = mean + the type-specific part" in table
     assert paths["heatmap"].stat().st_size > 1000
+
+
+def test_the_values_of_a_library_are_its_per_type_block_in_the_librarys_order(tmp_path):
+    r = hand_made()
+    values = r.values(["c", "a"])  # rows: the policies of c and a; columns: types c and a
+    assert torch.allclose(values, torch.tensor([[0.6, 0.3], [0.3, 0.5]]))
+    with pytest.raises(KeyError, match="'d'"):
+        r.values(["a", "d"])
+    paths = write_cross_play(r, tmp_path, {"seed": 3})
+    back = CrossPlayResult.from_dict(json.loads(paths["json"].read_text()))
+    assert back.rows == r.rows and back.columns == r.columns
+    assert torch.equal(back.goals, r.goals) and torch.equal(back.episodes, r.episodes)
