@@ -110,7 +110,9 @@ def test_collect_killed_and_resumed_loses_and_duplicates_nothing(tmp_path, backe
     command = ["collect", "--config", "exp.toml", "--types", "playmaker"]
     command += ["--set", f"workers.backend={backend}"]
     proc = _plastic(command, tmp_path)
-    deadline = time.time() + 180
+    # up to 10 min for the first shard: beside two CPU-bound processes, Ray's start and the
+    # first shard have taken over 3
+    deadline = time.time() + 600
     while time.time() < deadline:  # kill the driver once the first shard has landed
         if progress.exists() and json.loads(progress.read_text())["shards"]:
             break
