@@ -75,8 +75,13 @@ def ball_path(
         k = torch.arange(horizon, device=pos.device, dtype=pos.dtype)
     else:
         k = horizon.to(device=pos.device, dtype=pos.dtype)
-    frac = (1.0 - decay**k) / (1.0 - decay)  # [K]
-    return pos.unsqueeze(-2) + vel.unsqueeze(-2) * frac[:, None]
+    return pos.unsqueeze(-2) + vel.unsqueeze(-2) * path_fractions(k, decay)[:, None]
+
+
+def path_fractions(cycles: torch.Tensor, decay: float) -> torch.Tensor:
+    """``[K]`` how far a ball has gone after each of ``cycles``, as a multiple of its velocity:
+    ``(1 - decay^k) / (1 - decay)``."""
+    return (1.0 - decay**cycles) / (1.0 - decay)
 
 
 def widest_gap(

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import torch
 
-from envs.hfo.geometry import ball_path, cycles_to_travel, direction_deg, wrap_deg
+from envs.hfo.geometry import cycles_to_travel, direction_deg, path_fractions, wrap_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
 from envs.hfo.state import Command, Commands, WorldState
@@ -245,29 +245,55 @@ def intercept(state: WorldState, server: ServerParams) -> Intercept:
     by the last goes for the ball's resting point.
 
     Reaching point k within k cycles means being within ``R_k = kickable + (k - reaction) *
-    speed`` of it, so the test compares squared distances with ``R_k^2`` (no square roots).
+    speed`` of it, so the test compares squared distances with ``R_k^2`` (no square roots). The
+    test runs on ``[K, P, B]`` planes with the batch innermost and contiguous, in place where it
+    can, and finds the first k with integer ops (see :func:`_first_nonnegative`): on CPU, at
+    B = 4096, a ``[B, P, K]`` layout and bool comparisons cost about 1.7 times as much.
     """
     dev, dtype = state.pos.device, state.pos.dtype
     k = torch.tensor(INTERCEPT_CYCLES, device=dev, dtype=dtype)  # [K]
-    path = ball_path(state.ball_pos, state.ball_vel, k, server.ball_decay)  # [B, K, 2]
-    # x and y apart and contiguous: broadcasting over strided views is several times slower
-    path_x, path_y = path[..., 0].contiguous(), path[..., 1].contiguous()  # [B, K]
-    px = state.player_pos[..., 0].contiguous().unsqueeze(-1)  # [B, P, 1]
-    py = state.player_pos[..., 1].contiguous().unsqueeze(-1)
-    dx = path_x[:, None] - px  # [B, P, K]
-    dy = path_y[:, None] - py
-    dist2 = dx * dx + dy * dy
+    frac = path_fractions(k, server.ball_decay)[:, None]  # [K, 1]
+    ball_x, ball_y = state.ball_pos.t().contiguous()  # [B] each
+    vel_x, vel_y = state.ball_vel.t().contiguous()
+    path_x = ball_x + vel_x * frac  # [K, B]
+    path_y = ball_y + vel_y * frac
     reach = server.kickable_area + (k - REACTION_CYCLES).clamp_min(0.0) * RUN_SPEED  # [K]
     reach[0] = server.kickable_area  # in reach right now counts as cycle 0
-    can = dist2 <= reach * reach  # [B, P, K]
-    found, first = can.to(torch.uint8).max(dim=-1)  # [B, P]: any, and the first True
-    found = found.bool()
-    point = path.gather(1, first.reshape(first.shape[0], -1, 1).expand(-1, -1, 2))
+    player_x, player_y = state.player_pos.permute(2, 1, 0).contiguous()  # [P, B] each
+    dist2 = path_x[:, None] - player_x  # [K, P, B]
+    dist2.mul_(dist2)
+    dy = path_y[:, None] - player_y
+    dist2.add_(dy.mul_(dy))
+    slack = torch.sub((reach * reach)[:, None, None], dist2, out=dy)  # >= 0: in reach
+    first, found = _first_nonnegative(slack)  # [P, B] each
+    first, found = first.t(), found.t()  # [B, P]
+    point = torch.stack(
+        (path_x.t().gather(1, first), path_y.t().gather(1, first)), dim=-1
+    )  # [B, P, 2]
     rest = state.ball_pos + state.ball_vel / (1.0 - server.ball_decay)  # [B, 2]
     rest = rest[:, None].expand_as(point)
     late = reach_cycles(vec_norm(rest - state.player_pos), server).clamp_min(k[-1])
     cycles = torch.where(found, k[first], late)
     return Intercept(cycles=cycles, point=torch.where(found[..., None], point, rest))
+
+
+def _first_nonnegative(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``[K, ...]`` float32 or float64 -> the first index k with ``values[k] >= 0`` (0 where
+    there is none) and whether there is one, each ``[...]``.
+
+    The test reads the sign bit (``x >= 0`` for every float but -0.0 and NaN, which a
+    difference of squares with a positive term cannot be) and the first index is the largest
+    ``K - k`` among the hits: integer ops that run several times faster than bool
+    comparisons and a reduction over a short axis on CPU.
+    """
+    size, bits = values.shape[0], 8 * values.element_size()
+    as_int = {torch.float32: torch.int32, torch.float64: torch.int64}[values.dtype]
+    weight = torch.arange(size, 0, -1, dtype=as_int, device=values.device)  # K - k
+    weight = weight.view(size, *[1] * (values.dim() - 1))
+    hits = (values.view(as_int) >> (bits - 1)).bitwise_not_()  # all bits set where >= 0, else 0
+    best = hits.bitwise_and_(weight).amax(dim=0)  # K - first, 0 where none
+    found = best > 0
+    return (size - best).masked_fill_(~found, 0).long(), found
 
 
 def kick_speed_for_arrival(

@@ -7,16 +7,21 @@ import math
 import pytest
 import torch
 
+from envs.hfo.geometry import ball_path
 from envs.hfo.params import HFOConfig
 from envs.hfo.physics import ObjectTable, step_physics
 from envs.hfo.skills import (
     INTERCEPT_CYCLES,
+    REACTION_CYCLES,
+    RUN_SPEED,
     Action,
+    _first_nonnegative,
     go_to,
     intercept,
     kick_margins,
     kick_speed_for_arrival,
     kick_to,
+    reach_cycles,
     safest_shot,
     turn_to,
 )
@@ -181,6 +186,56 @@ def test_intercept_of_a_ball_in_reach_is_now():
     icpt = intercept(state, SERVER)
     assert icpt.cycles[0, 0].item() == 0
     assert icpt.cycles[0, 1].item() > 5
+
+
+def _intercept_by_definition(state, server):
+    """The first listed cycle k at which each player is within R_k of the ball's path point k,
+    written out plainly over ``[B, P, K]``, else the ball's resting point."""
+    k = torch.tensor(INTERCEPT_CYCLES, dtype=torch.float32)
+    path = ball_path(state.ball_pos, state.ball_vel, k, server.ball_decay)  # [B, K, 2]
+    reach = server.kickable_area + (k - REACTION_CYCLES).clamp_min(0) * RUN_SPEED
+    reach[0] = server.kickable_area
+    dist2 = ((path[:, None] - state.player_pos[:, :, None]) ** 2).sum(-1)  # [B, P, K]
+    can = dist2 <= reach * reach
+    found = can.any(-1)
+    first = can.to(torch.uint8).argmax(-1)
+    point = path[torch.arange(path.shape[0])[:, None], first]  # [B, P, 2]
+    rest = (state.ball_pos + state.ball_vel / (1 - server.ball_decay))[:, None].expand_as(point)
+    late = reach_cycles((rest - state.player_pos).norm(dim=-1), server).clamp_min(k[-1])
+    return torch.where(found, k[first], late), torch.where(found[..., None], point, rest), found
+
+
+def test_intercept_matches_its_definition_on_random_states():
+    gen = torch.Generator().manual_seed(3)
+    B, P = 500, 4
+    ball = torch.rand(B, 2, generator=gen) * torch.tensor([50.0, 60.0]) - torch.tensor([0, 30.0])
+    angle = torch.rand(B, generator=gen) * 2 * math.pi
+    speed = torch.rand(B, generator=gen) * SERVER.ball_speed_max * (torch.rand(B) > 0.2)
+    vel = torch.stack((angle.cos(), angle.sin()), -1) * speed[:, None]
+    players = ball[:, None] + torch.randn(B, P, 2, generator=gen) * 40
+    state = WorldState.from_positions(ball, players, 2, ball_vel=vel)
+    cycles, point, found = _intercept_by_definition(state, SERVER)
+    got = intercept(state, SERVER)
+    assert 0.1 < found.float().mean() < 0.9  # both kinds of case occur
+    # on the path: the same grid cycle and the same path point, exactly
+    assert torch.equal(got.cycles[found], cycles[found])
+    assert torch.equal(got.point[found], point[found])
+    # the resting point: a distance, computed here another way
+    torch.testing.assert_close(got.cycles, cycles)
+    torch.testing.assert_close(got.point, point)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_first_nonnegative_is_the_first_index_at_or_above_zero(dtype):
+    values = torch.randn(27, 3, 200, dtype=dtype, generator=torch.Generator().manual_seed(0))
+    values[:, 0, :5] = -1.0  # no hit
+    values[:4, 1, 7] = -1.0
+    values[4, 1, 7] = 0.0  # an exact zero is a hit
+    first, found = _first_nonnegative(values)
+    hits = values >= 0
+    assert torch.equal(found, hits.any(0))
+    assert torch.equal(first, torch.where(hits.any(0), hits.to(torch.uint8).argmax(0), 0))
+    assert first[1, 7].item() == 4 and not found[0, :5].any()
 
 
 def test_kick_margins_see_an_opponent_on_the_path():
