@@ -16,7 +16,8 @@ trial: lower bound), ``combined`` (one policy over every type's data), ``bandit`
 over the library, one pick per episode, reward = scored, epsilon from 0.1 down to 0 over the
 trial) and ``plastic`` (Algorithm 1); beyond the paper, ``bayes`` (the exact posterior) and
 ``plastic_returns`` (Algorithm 1's beliefs, also weighed by the goals it observes, acting for the
-highest expected return). Register another with ``@register_selector("name")``; a selector that
+highest expected return) and its ablation ``plastic_expected`` (the same without the goals).
+Register another with ``@register_selector("name")``; a selector that
 sets ``uses_cross_play`` is given ``values=`` the library's cross-play matrix.
 """
 
@@ -32,6 +33,7 @@ __all__ = [
     "BanditSelector",
     "BayesSelector",
     "CorrectSelector",
+    "ExpectedReturnSelector",
     "FixedSelector",
     "PlasticSelector",
     "RandomSelector",
@@ -348,6 +350,7 @@ class ReturnsSelector(PlasticSelector):
     """
 
     uses_cross_play = True
+    weighs_goals = True  # the Bayes step of each episode's outcome (plastic_expected: off)
 
     def __init__(
         self,
@@ -396,6 +399,12 @@ class ReturnsSelector(PlasticSelector):
 
     def end_episode(self, scored: torch.Tensor, mask: torch.Tensor | None = None) -> None:
         mask = torch.ones_like(scored, dtype=torch.bool) if mask is None else mask
+        if self.weighs_goals:
+            self._weigh_goals(scored, mask)
+        self.decisions[mask] = 0.0
+        super().end_episode(scored, mask)
+
+    def _weigh_goals(self, scored: torch.Tensor, mask: torch.Tensor) -> None:
         # w [N, E]: the share of the episode's decisions per policy (the current choice if none)
         told = self.decisions.sum(dim=1, keepdim=True)
         now = torch.nn.functional.one_hot(self.choose(), self.num_entries).float()
@@ -405,8 +414,17 @@ class ReturnsSelector(PlasticSelector):
         updated = self.belief * step
         updated = updated / updated.sum(dim=1, keepdim=True).clamp_min(1e-30)
         self.belief = torch.where(mask[:, None], updated, self.belief)
-        self.decisions[mask] = 0.0
-        super().end_episode(scored, mask)
+
+
+@register_selector("plastic_expected")
+class ExpectedReturnSelector(ReturnsSelector):
+    """Not in the paper: an ablation of ``plastic_returns`` without the goal step. Its beliefs
+    are PLASTIC's (Algorithm 1, from the teammates' movement only); it acts for the highest
+    expected return under them, ``argmax_i sum_j b_j values[i, j]``. Beside ``plastic`` and
+    ``plastic_returns`` it tells what acting on the cross-play adds and what weighing the goals
+    adds."""
+
+    weighs_goals = False
 
 
 def _check_likelihoods(likelihood: torch.Tensor, mask: torch.Tensor) -> None:

@@ -165,9 +165,19 @@ class HeldoutSettings:
 
     types: int = 7
     """Teams drawn by ``sample_teams`` for the sampled held-out evaluation."""
+    variants: tuple[str, ...] = ("plastic_returns",)
+    """Registered selectors beyond the paper, run in both settings beside the paper's methods
+    (``plastic``, ``combined``, ``bandit``, ``random``), given the library's own cross-play."""
 
     def __post_init__(self) -> None:
         _positive(self, "types")
+        object.__setattr__(self, "variants", _names(self.variants, "heldout.variants"))
+        paper = sorted(set(self.variants) & {"plastic", "combined", "bandit", "random"})
+        if paper or len(set(self.variants)) < len(self.variants):
+            raise ValueError(
+                f"heldout.variants = {list(self.variants)}: the paper's methods always run "
+                f"({paper} named again) and each variant runs once"
+            )
 
 
 @dataclass(frozen=True)

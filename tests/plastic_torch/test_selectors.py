@@ -341,3 +341,27 @@ def test_plastic_returns_never_uses_an_entry_its_library_lacks_and_needs_its_val
         make_selector("plastic_returns", 3, 10, values=torch.ones(2, 2))
     with pytest.raises(ValueError, match="values must be"):
         make_selector("plastic_returns", 2, 10, values=torch.tensor([[1.5, 0.0], [0.0, 0.0]]))
+
+
+def test_plastic_expected_acts_as_plastic_returns_but_keeps_plastic_s_beliefs():
+    # type 0's own policy is worse with it than policy 1 (as above); no goal moves the beliefs
+    values = torch.tensor([[0.30, 0.2], [0.45, 0.6]])
+    plastic, returns = make_selector("plastic", 2, 10), _returns(values)
+    expected = make_selector("plastic_expected", 2, 10, values=values)
+    assert SELECTORS["plastic_expected"].uses_cross_play
+    gen = torch.Generator().manual_seed(5)
+    for selector in (plastic, returns, expected):
+        selector.start_trials(torch.tensor([0, 1]))
+    for episode in range(3):
+        for _ in range(5):
+            p, mask = torch.rand(2, 2, generator=gen), torch.rand(2, generator=gen) < 0.8
+            for selector in (plastic, returns, expected):
+                selector.observe(p, mask)
+        scored = torch.tensor([episode % 2 == 0, True])
+        for selector in (plastic, returns, expected):
+            selector.end_episode(scored)
+        assert torch.allclose(expected.belief, plastic.belief)  # the goals do not move them
+        assert not torch.allclose(returns.belief, plastic.belief)  # they move plastic_returns'
+        # it acts for the highest expected return under PLASTIC's beliefs
+        by_hand = (plastic.belief @ values.T).argmax(dim=1)
+        assert torch.equal(expected.choose(), by_hand)

@@ -7,10 +7,11 @@
 
 Each also plays every fixed library policy with every held-out team (``[crossplay] episodes``
 per cell) and reports each method's regret to the best of them (``oracle.{md,json}``,
-:mod:`plastic_torch.app.reports.oracle`). ``plastic_returns``, beyond the paper, is given the
-library's policies' rates with the library's own types (played first; the same matrix is the
-leave-one-out oracle's), never a sampled team's: with the leave-one-out trials its belief in
-the left-out type is 0, so that type's column never weighs.
+:mod:`plastic_torch.app.reports.oracle`). ``[heldout] variants`` (selectors beyond the paper;
+default ``plastic_returns``) run beside the paper's methods; those that use the cross-play are
+given the library's policies' rates with the library's own types (played first; the same
+matrix is the leave-one-out oracle's), never a sampled team's: with the leave-one-out trials
+their belief in the left-out type is 0, so that type's column never weighs.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import derive_seed
 from plastic_torch.app.stages.crossplay import play_rows
 from plastic_torch.app.stages.evaluate import eval_meta
-from plastic_torch.app.stages.methods import run_methods, trial_types
+from plastic_torch.app.stages.methods import check_methods, run_methods, trial_types
 from plastic_torch.app.stages.train import combined_subsets, dataset_sizes, fit_entry, with_data
 from plastic_torch.app.task import env_factory, library_meta, load_library, task_spec
 from plastic_torch.contract import TaskSpec
@@ -40,12 +41,25 @@ from plastic_torch.library import PolicyLibrary
 from plastic_torch.selectors import FixedSelector
 from plastic_torch.workers import chunk_slices, make_pool
 
-__all__ = ["fixed_policy_rates", "leave_one_out_combined", "run"]
+__all__ = ["fixed_policy_rates", "heldout_methods", "leave_one_out_combined", "run"]
 
-# plastic_returns (beyond the paper) is given the library's own cross-play, never the held-out
-# teams' rates (those are the oracle's)
-SAMPLED_METHODS = ("plastic", "plastic_returns", "combined", "bandit", "random")
-LEAVE_ONE_OUT_METHODS = ("plastic", "plastic_returns", "bandit", "random")  # + the LOO combined
+# the paper's methods; ``[heldout] variants`` run after plastic. A variant that uses the
+# cross-play is given the library's own, never the held-out teams' rates (those are the oracle's)
+SAMPLED_METHODS = ("plastic", "combined", "bandit", "random")
+LEAVE_ONE_OUT_METHODS = ("plastic", "bandit", "random")  # + the LOO combined
+
+
+def heldout_methods(exp: ExperimentConfig) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The methods of the sampled and the leave-one-out evaluations: the paper's, with
+    ``[heldout] variants`` after plastic (ValueError naming an unregistered one)."""
+    check_methods(exp.heldout.variants)
+    if "down_one" in exp.heldout.variants:
+        raise ValueError("heldout.variants: down_one has no library policy to hold a type out of")
+    variants = exp.heldout.variants
+    return tuple(
+        (methods[0], *variants, *methods[1:])
+        for methods in (SAMPLED_METHODS, LEAVE_ONE_OUT_METHODS)
+    )
 
 
 def leave_one_out_combined(exp: ExperimentConfig, run_dir: RunDir, spec: TaskSpec):
@@ -98,19 +112,20 @@ def fixed_policy_rates(
 def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     """Both held-out evaluations -> ``heldout_{sampled,leave_one_out}/`` in the results folder."""
     spec = task_spec(exp)
+    sampled_methods, loo_methods = heldout_methods(exp)
     trials, episodes = exp.evaluate.trials, exp.evaluate.episodes
     root = check_writable(run_dir.results(exp.evaluate.results))
     with run_dir.stage(exp, "heldout", spec.env_version) as record:
         library = load_library(exp, run_dir.library(), spec)
         generator = torch.Generator().manual_seed(derive_seed(exp.seed, "heldout.styles"))
         styles = sample_teams(exp.heldout.types, generator)
-        print("== the library's policies with its own types (plastic_returns' values) ==")
+        print("== the library's policies with its own types (the variants' values) ==")
         fixed_loo = fixed_policy_rates(exp, spec, library, library.names, library.names)
         values = fixed_loo.values(library.names)
         print(f"== held out: {len(styles)} sampled teams ==")
         types = trial_types(exp, trials, len(styles))
         sampled = run_methods(
-            exp, spec, library, styles, SAMPLED_METHODS, types, episodes, values=values
+            exp, spec, library, styles, sampled_methods, types, episodes, values=values
         )
 
         print("== held out: leave one type out ==")
@@ -122,7 +137,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             spec,
             library,
             library.names,
-            LEAVE_ONE_OUT_METHODS,
+            loo_methods,
             types,
             episodes,
             allowed,
@@ -144,7 +159,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
             f"combined  mean fraction scored {combined.fraction.mean():.3f} "
             f"({time.perf_counter() - started:.0f} s)"
         )
-        loo.insert(2, combined)
+        loo.insert(1 + len(exp.heldout.variants), combined)
         print("== fixed library policies with the held-out teams (the oracle) ==")
         held_out = [f"sampled team {k}" for k in range(len(styles))]
         fixed_sampled = fixed_policy_rates(exp, spec, library, styles, held_out)

@@ -33,6 +33,8 @@ def test_paper_budgets_in_the_presets():
         ("[q]\nhead = 'transformer'\n", "head"),
         ("[env]\ncolour = 'red'\n", "colour"),
         ("[fqi\n", "not valid TOML"),
+        ("[heldout]\nvariants = 'plastic_returns'\n", "must be a list"),
+        ("[heldout]\nvariants = ['bandit']\n", "the paper's methods always run"),
     ],
 )
 def test_bad_configs_name_the_problem(tmp_path, text, needle):
@@ -47,6 +49,29 @@ def test_overrides_and_missing_file(tmp_path):
     assert (exp.fqi.iterations, exp.collect.episodes, exp.name) == (7, 12, "x")
     with pytest.raises(ValueError, match="does not exist"):
         load_experiment(tmp_path / "nope.toml")
+
+
+def test_heldout_runs_the_paper_s_methods_with_the_variants_after_plastic():
+    from plastic_torch.app.stages.heldout import heldout_methods
+
+    exp = load_experiment(None, ['heldout.variants=["plastic_returns", "plastic_expected"]'])
+    sampled, loo = heldout_methods(exp)
+    assert sampled == (
+        "plastic",
+        "plastic_returns",
+        "plastic_expected",
+        "combined",
+        "bandit",
+        "random",
+    )
+    assert loo == ("plastic", "plastic_returns", "plastic_expected", "bandit", "random")
+    assert heldout_methods(load_experiment(None, ["heldout.variants=[]"]))[1] == (
+        "plastic",
+        "bandit",
+        "random",
+    )
+    with pytest.raises(ValueError, match="unknown method"):
+        heldout_methods(load_experiment(None, ['heldout.variants=["plastik"]']))
 
 
 def test_the_device_reaches_fqi_and_cli_device_beats_the_config(tmp_path):
