@@ -364,7 +364,7 @@ class ReturnsSelector(PlasticSelector):
         super().__init__(num_entries, episodes, seed, eta)
         if values is None:
             raise ValueError(
-                "plastic_returns needs values=, the library's cross-play matrix (run `plastic "
+                f"{self.name} needs values=, the library's cross-play matrix (run `plastic "
                 "crossplay` first)"
             )
         values = torch.as_tensor(values, dtype=torch.float32, device="cpu")
@@ -391,10 +391,11 @@ class ReturnsSelector(PlasticSelector):
         return argmax_random_ties(self.expected_return(), self.allowed, self.tiebreak)
 
     def observe(self, likelihood: torch.Tensor, mask: torch.Tensor) -> None:
-        # the policy that played the option just observed: the beliefs have not moved since
-        # the choice that started it (the last update was the previous observe or episode end)
-        rows = mask.nonzero().squeeze(1)
-        self.decisions[rows, self.choose()[rows]] += 1
+        if self.weighs_goals:  # the goal step weighs an episode by the policies that played it
+            # the policy that played the option just observed: the beliefs have not moved since
+            # the choice that started it (the last update was the previous observe or episode end)
+            rows = mask.nonzero().squeeze(1)
+            self.decisions[rows, self.choose()[rows]] += 1
         super().observe(likelihood, mask)
 
     def end_episode(self, scored: torch.Tensor, mask: torch.Tensor | None = None) -> None:
