@@ -219,6 +219,24 @@ def _encode_all(q: QFunction, x: Tensor, chunk: int = ENCODE_CHUNK) -> Tensor:
     return out
 
 
+class _Minibatch:
+    """The rows of a minibatch, gathered into buffers kept from one step to the next (a fresh
+    [batch, n_active] gather is page-faulted in on every step, which costs more than the gather
+    itself on CPU)."""
+
+    def __init__(self) -> None:
+        self._buffers: list[Tensor] = []
+
+    def gather(self, idx: Tensor, *sources: Tensor) -> list[Tensor]:
+        """``source[idx]`` of each source (rows first), in buffers reused between calls."""
+        if len(self._buffers) != len(sources) or self._buffers[0].shape[0] < idx.numel():
+            self._buffers = [s.new_empty((idx.numel(), *s.shape[1:])) for s in sources]
+        return [
+            torch.index_select(s, 0, idx, out=buf[: idx.numel()])
+            for s, buf in zip(sources, self._buffers, strict=True)
+        ]
+
+
 def states_to_evaluate(data: Transitions) -> tuple[Tensor, Tensor]:
     """The distinct states whose Q values FQI needs, and where each sample's s' is among them.
 
@@ -226,8 +244,9 @@ def states_to_evaluate(data: Transitions) -> tuple[Tensor, Tensor]:
     episode's next sample; so evaluating Q once over the N stored states, plus the few next
     states that are not stored states, gives both Q(s, a) and Q(s', .) at half the cost (and
     without encoding every s' again). Terminal next states are never evaluated (no bootstrap).
-    Rows are matched by value (exactly equal features), so the values are those of evaluating
-    every s' on its own.
+    Rows are matched by value (exactly equal features: a hash of each row's values finds the
+    candidates, a comparison of the rows decides), so the values are those of evaluating every
+    s' on its own.
 
     Returns:
         ``extra`` [E] indices of the samples whose s' is not a stored state (their s' follow the
@@ -235,21 +254,47 @@ def states_to_evaluate(data: Transitions) -> tuple[Tensor, Tensor]:
         next_state[extra])`` (0 for terminal samples, whose s' is not needed).
     """
     n = len(data)
+    dev = data.state.device
     live = (~data.done).nonzero().squeeze(1)  # [M] samples that bootstrap from s'
-    if n == 0:
-        return live, torch.zeros(0, dtype=torch.int64, device=data.state.device)
-    rows = torch.cat([data.state, data.next_state[live]])  # [N + M, F]
-    _, key = torch.unique(rows, dim=0, return_inverse=True)  # [N + M] value ids
-    num_keys = int(key.max()) + 1
-    stored = torch.full((num_keys,), -1, dtype=torch.int64, device=key.device)
-    stored[key[:n]] = torch.arange(n, device=key.device)  # a stored state of each value, or -1
-    found = stored[key[n:]]  # [M]
-    missing = found < 0
-    extra = live[missing]  # [E]
-    found[missing] = n + torch.arange(extra.numel(), device=key.device)
-    next_row = torch.zeros(n, dtype=torch.int64, device=key.device)
+    next_row = torch.zeros(n, dtype=torch.int64, device=dev)
+    if n == 0 or live.numel() == 0:
+        return live, next_row
+    wanted = data.next_state[live]  # [M, F]
+    keys, order = _row_hash(data.state).sort()  # [N] each: stored states by hash
+    wanted_keys = _row_hash(wanted)  # [M]
+    first = torch.searchsorted(keys, wanted_keys).clamp_max(n - 1)  # [M]
+    found = order[first]  # [M] a stored state with the same hash, if any
+    hit = (keys[first] == wanted_keys) & (data.state[found] == wanted).all(dim=1)
+    # equal hashes of different rows (rare): look at every stored state with that hash
+    for j in ((keys[first] == wanted_keys) & ~hit).nonzero().squeeze(1).tolist():
+        run = torch.searchsorted(keys, wanted_keys[j : j + 1], side="right")
+        same = order[int(first[j]) : int(run)]
+        match = (data.state[same] == wanted[j]).all(dim=1).nonzero()
+        if match.numel():
+            found[j], hit[j] = same[match[0, 0]], True
+    extra = live[~hit]  # [E]
+    found[~hit] = n + torch.arange(extra.numel(), device=dev)
     next_row[live] = found
     return extra, next_row
+
+
+def _row_hash(rows: Tensor) -> Tensor:
+    """An int64 hash [R] of each row's values (rows [R, F] float): equal rows (0.0 and -0.0
+    alike) hash alike. Each column's bits are mixed as splitmix64 does (with arithmetic shifts;
+    int64 products wrap) and the columns summed."""
+    canonical = rows.contiguous() + 0.0  # -0.0 + 0.0 = +0.0
+    x = canonical.view({4: torch.int32, 8: torch.int64}[canonical.element_size()]).long()
+    column = torch.arange(rows.shape[1], dtype=torch.int64, device=rows.device)
+    x = x + (column + 1) * _GOLDEN  # [R, F]
+    x = (x ^ (x >> 30)) * _MIX1
+    x = (x ^ (x >> 27)) * _MIX2
+    return (x ^ (x >> 31)).sum(dim=1)
+
+
+# splitmix64's constants as signed int64
+_GOLDEN = 0x9E3779B97F4A7C15 - (1 << 64)
+_MIX1 = 0xBF58476D1CE4E5B9 - (1 << 64)
+_MIX2 = 0x94D049BB133111EB - (1 << 64)
 
 
 def _choose_probes(
@@ -335,6 +380,7 @@ def fitted_q_iteration(
         config.iterations, desc="fqi", disable=None if config.progress else True, leave=False
     )
     taken = data.action[:, None]  # [N, 1]
+    batch = _Minibatch()
     q_rows = _evaluate(q, phi, encoded, chunk)  # [N + E, A], Q_0
     q_sa = q_rows[:n].gather(1, taken).squeeze(1)  # [N], Q_0(s, a)
     for it in bar:
@@ -349,10 +395,11 @@ def fitted_q_iteration(
             order = torch.randperm(n, generator=generator).to(device)
             for i in range(0, n, config.batch_size):
                 idx = order[i : i + config.batch_size]
+                rows, actions, targets = batch.gather(idx, phi, data.action, y)
                 if encoded:
-                    loss = q.fit_step_encoded(phi[idx], data.action[idx], y[idx], lr)
+                    loss = q.fit_step_encoded(rows, actions, targets, lr)
                 else:
-                    loss = q.fit_step(phi[idx], data.action[idx], y[idx], lr)
+                    loss = q.fit_step(rows, actions, targets, lr)
                 loss_sum = loss_sum + loss
                 steps += 1
 

@@ -189,6 +189,30 @@ def _check_batch(actions: Tensor, targets: Tensor, batch: int, num_actions: int)
         raise ValueError(f"actions must lie in [0, {num_actions}), got {actions.tolist()[:8]}...")
 
 
+class Workspace:
+    """Scratch buffers reused from one training step to the next, by name.
+
+    A step of the CMAC update makes temporaries of ``B x n_active`` entries (8-21 MB at the
+    configs' batches) and of the whole table; allocated afresh, each is page-faulted in again on
+    most steps, which costs as much as the arithmetic on CPU (docs/performance.md). Buffers grow
+    to the largest size asked for and are dropped when the owner is pickled or copied.
+    """
+
+    def __init__(self) -> None:
+        self._buffers: dict[str, Tensor] = {}
+
+    def buffer(self, name: str, numel: int, dtype: torch.dtype, device: torch.device) -> Tensor:
+        """The first ``numel`` entries [numel] of the buffer ``name`` (contents undefined)."""
+        have = self._buffers.get(name)
+        if have is None or have.numel() < numel or have.dtype != dtype or have.device != device:
+            have = torch.empty(numel, dtype=dtype, device=device)
+            self._buffers[name] = have
+        return have[:numel]
+
+    def __getstate__(self) -> dict:
+        return {"_buffers": {}}
+
+
 def cmac_update(
     weight: Tensor,
     tiles: Tensor,
@@ -196,6 +220,7 @@ def cmac_update(
     targets: Tensor,
     lr: float,
     visit_normalized: bool = False,
+    workspace: Workspace | None = None,
 ) -> Tensor:
     """The classic linear CMAC step, in place: every active tile moves by ``lr * delta / n``.
 
@@ -216,31 +241,40 @@ def cmac_update(
         targets: regression targets [B].
         lr: step size; 1.0 makes a lone sample's Q(s, a) equal its target.
         visit_normalized: average instead of sum the updates sharing a weight.
+        workspace: where the step's temporaries live between calls (None: fresh ones); the
+            result is the same either way.
 
     Returns:
         delta [B], the errors before the step.
     """
+    ws = Workspace() if workspace is None else workspace
     num_actions = weight.shape[1]
-    n = tiles.shape[1]
+    b, n = tiles.shape
     table = weight.view(-1)  # [table_size * A], row-major: (tile, action) -> tile * A + action
+    dtype, dev = table.dtype, table.device
     index = torch.int32 if table.numel() < INT32_INDEX_LIMIT else torch.int64
-    flat = torch.add(actions.to(index)[:, None], tiles.to(index), alpha=num_actions)  # [B, n]
-    flat = flat.view(-1)  # [B * n]
-    q_sa = table.index_select(0, flat).view(-1, n).sum(dim=1)  # [B]
+    flat = ws.buffer("flat", b * n, index, dev)  # [B * n]
+    torch.add(actions.to(index)[:, None], tiles.to(index), alpha=num_actions, out=flat.view(b, n))
+    entries = ws.buffer("entries", b * n, dtype, dev)  # [B * n], a value per (sample, tile)
+    torch.index_select(table, 0, flat, out=entries)
+    q_sa = entries.view(b, n).sum(dim=1)  # [B]
     delta = targets.to(weight.dtype) - q_sa  # [B]
-    step = (lr / n * delta)[:, None].expand(-1, n).reshape(-1)  # [B * n]
+    step = ws.buffer("step", b * n, dtype, dev)  # [B * n]
+    step.view(b, n).copy_((lr / n * delta)[:, None].expand(-1, n))
+    one = torch.ones((), dtype=dtype, device=dev).expand(flat.numel())
     if not visit_normalized:
         table.index_add_(0, flat, step)
     elif flat.numel() * DENSE_UPDATE_RATIO >= table.numel():
         # big batch: each weight's summed steps over its visits, in whole-table passes
-        change = torch.zeros_like(table).index_add_(0, flat, step)
-        one = torch.ones((), dtype=table.dtype, device=table.device).expand(flat.numel())
-        visits = torch.zeros_like(table).index_add_(0, flat, one)  # exact counts below 2**24
+        change = ws.buffer("change", table.numel(), dtype, dev).zero_().index_add_(0, flat, step)
+        visits = ws.buffer("visits", table.numel(), dtype, dev).zero_()
+        visits.index_add_(0, flat, one)  # exact counts below 2**24
         table.add_(change.div_(visits.clamp_(min=1)))
     else:
         # small batch: divide each sample's step by its weight's visits, then add
-        visits = torch.zeros_like(table).index_add_(0, flat, torch.ones_like(step))
-        table.index_add_(0, flat, step / visits.index_select(0, flat))
+        visits = ws.buffer("visits", table.numel(), dtype, dev).zero_().index_add_(0, flat, one)
+        torch.index_select(visits, 0, flat, out=entries)
+        table.index_add_(0, flat, step.div_(entries))
     return delta
 
 
@@ -258,6 +292,7 @@ class TileCodedQ(QFunction):
         n = self.coder.num_active
         init = torch.full((config.tile_coding.table_size, num_actions), config.init_value / n)
         self.weight = nn.Parameter(init, requires_grad=False)  # [table_size, A]
+        self._workspace = Workspace()  # cmac_update's temporaries, kept between fit steps
 
     @property
     def num_active(self) -> int:
@@ -277,7 +312,13 @@ class TileCodedQ(QFunction):
         """One :func:`cmac_update` on tiles phi [B, n]; returns the MSE before the step."""
         _check_batch(actions, targets, phi.shape[0], self.num_actions)
         delta = cmac_update(
-            self.weight, phi, actions.long(), targets, lr, self.config.visit_normalized
+            self.weight,
+            phi,
+            actions.long(),
+            targets,
+            lr,
+            self.config.visit_normalized,
+            self._workspace,
         )
         return delta.square().mean()
 

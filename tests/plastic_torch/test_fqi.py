@@ -5,6 +5,7 @@ from dataclasses import replace
 import pytest
 import torch
 
+from plastic_torch import fqi
 from plastic_torch.fqi import (
     FQIConfig,
     Transitions,
@@ -231,12 +232,9 @@ def test_bad_data_and_configs_raise_errors_naming_the_field():
         fitted_q_iteration(good, QConfig().build(1, 3), FQIConfig(progress=False))
 
 
-def test_next_states_are_looked_up_among_the_stored_states_by_value():
-    # s' of sample 0 is sample 1's state, s' of sample 1 is new, sample 2 is terminal (its s'
-    # is never needed), s' of sample 3 equals sample 0's state (and the new s' of sample 1)
-    state = torch.tensor([[0.1, 0.2], [0.3, 0.4], [0.5, 0.6], [0.7, 0.8]])
-    next_state = torch.tensor([[0.3, 0.4], [0.9, 1.0], [0.3, 0.4], [0.1, 0.2]])
-    data = Transitions(
+def four_samples(state: torch.Tensor, next_state: torch.Tensor) -> Transitions:
+    """Four samples of these states and next states [4, F]; sample 2 ends its episode."""
+    return Transitions(
         state=state,
         action=torch.zeros(4, dtype=torch.int64),
         reward=torch.zeros(4),
@@ -245,12 +243,34 @@ def test_next_states_are_looked_up_among_the_stored_states_by_value():
         done=torch.tensor([False, False, True, False]),
         legal_next=torch.ones(4, 2, dtype=torch.bool),
     )
+
+
+def test_next_states_are_looked_up_among_the_stored_states_by_value():
+    # s' of sample 0 is sample 1's state, s' of sample 1 is new, sample 2 is terminal (its s'
+    # is never needed), s' of sample 3 equals sample 0's state (and the new s' of sample 1)
+    state = torch.tensor([[0.1, 0.2], [0.3, 0.4], [0.5, 0.6], [0.7, 0.8]])
+    next_state = torch.tensor([[0.3, 0.4], [0.9, 1.0], [0.3, 0.4], [0.1, 0.2]])
+    data = four_samples(state, next_state)  # sample 2 is terminal
     extra, next_row = states_to_evaluate(data)
     assert extra.tolist() == [1]
     assert next_row.tolist() == [1, 4, 0, 0]
     rows = torch.cat([state, next_state[extra]])
     live = ~data.done
     assert torch.equal(rows[next_row][live], next_state[live])
+
+
+def test_next_states_are_matched_exactly_when_every_hash_collides(monkeypatch):
+    # with one hash for every row the lookup must still decide by the rows themselves; -0.0
+    # equals 0.0, as it does for the features
+    state = torch.tensor([[0.0, 0.2], [0.3, 0.4], [0.5, 0.6], [0.7, 0.8]])
+    next_state = torch.tensor([[0.3, 0.4], [0.9, 1.0], [0.3, 0.4], [-0.0, 0.2]])
+    data = four_samples(state, next_state)  # sample 2 is terminal
+    expected = states_to_evaluate(data)
+    assert expected[0].tolist() == [1] and expected[1].tolist() == [1, 4, 0, 0]
+    monkeypatch.setattr(fqi, "_row_hash", lambda rows: torch.zeros(rows.shape[0], dtype=torch.long))
+    extra, next_row = states_to_evaluate(data)
+    assert extra.tolist() == [1]
+    assert next_row.tolist() == [1, 4, 0, 0]
 
 
 def test_shared_next_states_give_the_values_of_evaluating_every_next_state():

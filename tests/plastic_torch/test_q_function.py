@@ -1,9 +1,18 @@
 """Q heads: the CMAC sum and update rule, the MLP head, config and rebuild from a spec."""
 
+import pickle
+
 import pytest
 import torch
 
-from plastic_torch.q_function import MLPQ, QConfig, QFunction, TileCodedQ, cmac_update
+from plastic_torch.q_function import (
+    MLPQ,
+    QConfig,
+    QFunction,
+    TileCodedQ,
+    Workspace,
+    cmac_update,
+)
 from plastic_torch.tile_coding import TileCodingConfig
 
 SMALL_TILES = TileCodingConfig(tiles_per_dim=4, num_tilings=8, table_size=2**14)
@@ -79,6 +88,25 @@ def test_visit_normalized_update_is_the_mean_of_the_samples_steps(batch):
     expected = weight.double() + total / visits.clamp(min=1)
     cmac_update(weight, tiles, actions, targets, 0.3, visit_normalized=True)
     torch.testing.assert_close(weight.double(), expected, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("visit_normalized", [False, True])
+def test_a_reused_workspace_gives_the_steps_of_fresh_temporaries(visit_normalized):
+    """Steps of changing batch sizes (both paths of the normalised step) through one workspace
+    leave the weights a fresh-temporaries run leaves, bit for bit; pickling drops its buffers."""
+    g = torch.Generator().manual_seed(2)
+    fresh = torch.randn(64, 3, generator=g)
+    reused, workspace = fresh.clone(), Workspace()
+    for batch in (600, 3, 600, 1, 40):  # 600 x 8 entries: dense; 3, 1, 40 x 8: gather
+        tiles = torch.randint(0, 64, (batch, 8), generator=g, dtype=torch.int32)
+        actions = torch.randint(0, 3, (batch,), generator=g)
+        targets = torch.randn(batch, generator=g) * 10
+        a = cmac_update(fresh, tiles, actions, targets, 0.3, visit_normalized)
+        b = cmac_update(reused, tiles, actions, targets, 0.3, visit_normalized, workspace)
+        assert torch.equal(a, b)
+        assert torch.equal(fresh, reused)
+    assert pickle.loads(pickle.dumps(workspace))._buffers == {}
+    assert workspace._buffers  # the original keeps them
 
 
 def test_cmac_update_returns_errors_before_the_step():
