@@ -22,7 +22,7 @@ from torch import Tensor
 from tqdm.auto import trange
 
 from plastic_torch.configs import strict_from_dict
-from plastic_torch.q_function import QConfig, QFunction, masked_max
+from plastic_torch.q_function import QConfig, QFunction, Workspace, masked_max
 
 if TYPE_CHECKING:
     from torch.utils.tensorboard import SummaryWriter
@@ -219,22 +219,16 @@ def _encode_all(q: QFunction, x: Tensor, chunk: int = ENCODE_CHUNK) -> Tensor:
     return out
 
 
-class _Minibatch:
-    """The rows of a minibatch, gathered into buffers kept from one step to the next (a fresh
-    [batch, n_active] gather is page-faulted in on every step, which costs more than the gather
-    itself on CPU)."""
-
-    def __init__(self) -> None:
-        self._buffers: list[Tensor] = []
-
-    def gather(self, idx: Tensor, *sources: Tensor) -> list[Tensor]:
-        """``source[idx]`` of each source (rows first), in buffers reused between calls."""
-        if len(self._buffers) != len(sources) or self._buffers[0].shape[0] < idx.numel():
-            self._buffers = [s.new_empty((idx.numel(), *s.shape[1:])) for s in sources]
-        return [
-            torch.index_select(s, 0, idx, out=buf[: idx.numel()])
-            for s, buf in zip(sources, self._buffers, strict=True)
-        ]
+def _gather_rows(workspace: Workspace, idx: Tensor, *sources: Tensor) -> list[Tensor]:
+    """``source[idx]`` of each source (rows first), written into the workspace's buffers: a
+    fresh [batch, n_active] gather is page-faulted in on every step, which costs more than the
+    gather itself on CPU."""
+    out = []
+    for i, source in enumerate(sources):
+        shape = (idx.numel(), *source.shape[1:])
+        buf = workspace.buffer(f"rows{i}", math.prod(shape), source.dtype, source.device)
+        out.append(torch.index_select(source, 0, idx, out=buf.view(shape)))
+    return out
 
 
 def states_to_evaluate(data: Transitions) -> tuple[Tensor, Tensor]:
@@ -264,9 +258,10 @@ def states_to_evaluate(data: Transitions) -> tuple[Tensor, Tensor]:
     wanted_keys = _row_hash(wanted)  # [M]
     first = torch.searchsorted(keys, wanted_keys).clamp_max(n - 1)  # [M]
     found = order[first]  # [M] a stored state with the same hash, if any
-    hit = (keys[first] == wanted_keys) & (data.state[found] == wanted).all(dim=1)
+    same_hash = keys[first] == wanted_keys  # [M]
+    hit = same_hash & (data.state[found] == wanted).all(dim=1)
     # equal hashes of different rows (rare): look at every stored state with that hash
-    for j in ((keys[first] == wanted_keys) & ~hit).nonzero().squeeze(1).tolist():
+    for j in (same_hash & ~hit).nonzero().squeeze(1).tolist():
         run = torch.searchsorted(keys, wanted_keys[j : j + 1], side="right")
         same = order[int(first[j]) : int(run)]
         match = (data.state[same] == wanted[j]).all(dim=1).nonzero()
@@ -380,7 +375,7 @@ def fitted_q_iteration(
         config.iterations, desc="fqi", disable=None if config.progress else True, leave=False
     )
     taken = data.action[:, None]  # [N, 1]
-    batch = _Minibatch()
+    batch = Workspace()  # the minibatch's rows, kept between steps
     q_rows = _evaluate(q, phi, encoded, chunk)  # [N + E, A], Q_0
     q_sa = q_rows[:n].gather(1, taken).squeeze(1)  # [N], Q_0(s, a)
     for it in bar:
@@ -395,7 +390,7 @@ def fitted_q_iteration(
             order = torch.randperm(n, generator=generator).to(device)
             for i in range(0, n, config.batch_size):
                 idx = order[i : i + config.batch_size]
-                rows, actions, targets = batch.gather(idx, phi, data.action, y)
+                rows, actions, targets = _gather_rows(batch, idx, phi, data.action, y)
                 if encoded:
                     loss = q.fit_step_encoded(rows, actions, targets, lr)
                 else:

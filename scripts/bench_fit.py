@@ -43,12 +43,15 @@ def main() -> None:
     start = time.perf_counter()
     q, history = fit_policy(data, exp.q, fqi, int(data["legal_next"].shape[1]))
     seconds = time.perf_counter() - start
-    digest = hashlib.sha1(q.state_dict()["weight"].numpy().tobytes()).hexdigest()
+    digest = hashlib.sha1()
+    for tensor in q.state_dict().values():  # the linear head's table, or the MLP's layers
+        digest.update(tensor.numpy().tobytes())
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024
     iteration = statistics.median(record["seconds"] for record in history)
     print(
         f"{args.type}: {data.shape[0]} transitions, {len(history)} iterations, fit "
-        f"{seconds:.1f} s, an iteration {iteration:.2f} s, weights {digest[:12]}, peak {peak_mb} MB"
+        f"{seconds:.1f} s, an iteration {iteration:.2f} s, weights {digest.hexdigest()[:12]}, "
+        f"peak {peak_mb} MB"
     )
 
 
