@@ -1,8 +1,8 @@
 """The layering rules of the code, as import checks over every module (docs/architecture.md).
 
 1. The simulator core (``envs/hfo``: params, state, physics, referee, simulator, geometry,
-   allocator) imports no behaviour, skill, feature, action, env, render or tool module, and
-   neither torchrl nor tensordict.
+   allocator, autograd_free) imports no behaviour, skill, feature, action, env, render or tool
+   module, and neither torchrl nor tensordict.
 2. ``skills``, ``features`` and ``behaviors/**`` import no action, env, render or tool module.
 3. ``envs/**`` never imports ``plastic_torch``.
 4. ``plastic_torch/**`` outside the joining layer ``plastic_torch/app/**`` never imports
@@ -22,7 +22,16 @@ import pytest
 
 REPO = Path(__file__).parents[1]
 PACKAGES = ("envs", "plastic_torch")
-CORE = ("params", "state", "physics", "referee", "simulator", "geometry", "allocator")
+CORE = (
+    "params",
+    "state",
+    "physics",
+    "referee",
+    "simulator",
+    "geometry",
+    "allocator",
+    "autograd_free",
+)
 BEHAVIOUR = ("skills", "features", "actions", "behaviors", "env", "env_fastpath", "render")
 NOT_BELOW_BEHAVIOUR = ("actions", "env", "env_fastpath", "render", "tools", "reference_agents")
 

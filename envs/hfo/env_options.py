@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import torch
 
 from envs.hfo.actions import ActionSet, OptionState, agent_plan, update_options
+from envs.hfo.autograd_free import autograd_free
 from envs.hfo.behaviors import ScriptedTeam, TeamMemory
 from envs.hfo.simulator import HFOSimulator
 from envs.hfo.skills import intercept
@@ -48,6 +49,7 @@ class Played:
     ended: torch.Tensor  # [B] bool, the options that ended in this call
 
 
+@autograd_free
 def play_options(
     sim: HFOSimulator,
     team: ScriptedTeam,

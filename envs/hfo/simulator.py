@@ -20,6 +20,7 @@ from __future__ import annotations
 import torch
 
 from envs.hfo.allocator import tune_allocator
+from envs.hfo.autograd_free import autograd_free
 from envs.hfo.params import HFOConfig
 from envs.hfo.physics import ObjectTable, step_physics
 from envs.hfo.referee import judge, sample_start
@@ -104,6 +105,7 @@ class HFOSimulator:
             self.reset(self.state.done)
         return self.state
 
+    @autograd_free
     def advance(self, state: WorldState, commands: Commands) -> WorldState:
         """The pure cycle function behind :meth:`step`: ``state`` is not modified."""
         # HFO's --deterministic zeroes the noise but not the tackle's success draws

@@ -28,6 +28,7 @@ from collections.abc import Sequence
 
 import torch
 
+from envs.hfo.autograd_free import autograd_free
 from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle, scripted_defense
 from envs.hfo.behaviors.memory import TeamMemory
 from envs.hfo.behaviors.offense import (
@@ -178,6 +179,7 @@ class ScriptedTeam:
         self.style_table = torch.stack(rows)[:, first_role:].to(self.device)
         self.custom = {i: t for i, t in enumerate(self.types) if isinstance(t, OffenseBehavior)}
 
+    @autograd_free
     def act(
         self, state: WorldState, memory: TeamMemory, type_idx: torch.Tensor
     ) -> tuple[Commands, TeamMemory, Intercept]:
@@ -186,6 +188,7 @@ class ScriptedTeam:
         commands, memory, _ = self._act(state, memory, type_idx, icpt, None)
         return commands, memory, icpt
 
+    @autograd_free
     def act_with_agent(
         self,
         state: WorldState,
@@ -204,7 +207,9 @@ class ScriptedTeam:
     def _params(self, type_idx: torch.Tensor) -> torch.Tensor:
         """``[B, R, S]`` each episode's style rows, kept while ``type_idx`` is unchanged (the
         same tensor, not written to since): most callers step one type assignment for many
-        cycles."""
+        cycles. An inference tensor has no version counter: its rows are looked up afresh."""
+        if type_idx.is_inference():
+            return self.style_table[type_idx]
         key = (id(type_idx), type_idx._version, type_idx.shape)
         if getattr(self, "_params_key", None) != key:
             self._params_key, self._params_rows = key, self.style_table[type_idx]
