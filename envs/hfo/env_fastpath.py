@@ -273,7 +273,9 @@ def merge_reset_rows(
 @dataclass
 class Emitted:
     """What a step returned: its leaf tensors (with their version counters, which in-place
-    writes advance), and the state and teammate types it was observed from."""
+    writes advance), and the state and teammate types it was observed from. An inference tensor
+    (a step run under the caller's ``torch.inference_mode``) has no version counter: it is never
+    taken as unmodified."""
 
     tensors: dict
     state: WorldState
@@ -281,7 +283,9 @@ class Emitted:
 
     @classmethod
     def of(cls, out: TensorDictBase, state: WorldState, teammate_types: torch.Tensor) -> Emitted:
-        leaves = {key: (t, t._version) for key, t in out.items(True, True)}
+        leaves = {
+            key: (t, None if t.is_inference() else t._version) for key, t in out.items(True, True)
+        }
         return cls(leaves, state, teammate_types)
 
     def get(self, key) -> torch.Tensor:
@@ -299,4 +303,6 @@ class Emitted:
     def holds(self, key, tensor: torch.Tensor) -> bool:
         """``tensor`` is this step's entry ``key``, unmodified since."""
         entry = self.tensors.get(key)
-        return entry is not None and entry[0] is tensor and tensor._version == entry[1]
+        if entry is None or entry[0] is not tensor or entry[1] is None:
+            return False
+        return tensor._version == entry[1]

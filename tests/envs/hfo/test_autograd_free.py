@@ -112,3 +112,27 @@ def test_inference_mode_changes_no_result(preset):
     a, b = play(plain=False), play(plain=True)
     for name in BATCHED_FIELDS:
         assert torch.equal(getattr(a, name), getattr(b, name)), name
+
+
+@pytest.mark.parametrize("mode", ["async", "sync"])
+def test_env_steps_the_same_under_the_callers_inference_mode(mode):
+    """A user may step the env inside ``torch.inference_mode`` (evaluation code often does): the
+    same tensordicts as outside it, resets included."""
+
+    def play(inference: bool) -> list[torch.Tensor]:
+        env = make_env("limited", num_envs=12, seed=4, mode=mode)
+        policy = RandomLegalPolicy(2)
+        leaves = []
+        with torch.inference_mode(inference):
+            td = env.reset()
+            for _ in range(40):
+                td = env.step(policy(td))
+                leaves += _tensors(td)
+                td = env.step_mdp(td)
+                if bool(td.get("done").any()):
+                    td = env.reset(td.set("_reset", td.get("done").clone()))
+        return leaves
+
+    outside, inside = play(False), play(True)
+    assert len(outside) == len(inside)
+    assert all(torch.equal(a, b) for a, b in zip(outside, inside))
