@@ -45,6 +45,8 @@ CDIST_MODES = (
 #: one ``cdist`` in the same mode (docs/performance.md)
 MATMUL_BLOCK = 2048
 MATMUL_SCORES = 2**19
+#: columns per group in :func:`row_min`
+MIN_GROUP = 128
 
 
 @dataclass
@@ -107,6 +109,33 @@ class TeammateModelConfig:
     def to_dict(self) -> dict:
         """A JSON-serialisable dict."""
         return asdict(self)
+
+
+def row_min(scores: Tensor) -> tuple[Tensor, Tensor]:
+    """``scores.min(dim=1)`` of a ``[B, C]`` float tensor: each row's least value and the index
+    of its first occurrence, the same bit for bit, about 5x faster on CPU at the teammate
+    models' block sizes.
+
+    On this build a reduction that returns indices runs element by element (1.4 ms for 64 x
+    8,192 scores) while ``amin`` is vectorised (0.08 ms). So each row's groups of
+    :data:`MIN_GROUP` columns are reduced by ``amin``, the index reduction runs over the group
+    minima only, then over the winning group's columns; columns past the last whole group
+    follow, and win only when strictly less (the first occurrence is kept, as ``min`` keeps it).
+    """
+    rows, cols = scores.shape
+    head = cols - cols % MIN_GROUP
+    if head == 0:
+        return scores.min(dim=1)
+    groups = scores[:, :head].reshape(rows, head // MIN_GROUP, MIN_GROUP)
+    low, group = groups.amin(dim=2).min(dim=1)  # [B] each
+    within = groups[torch.arange(rows, device=scores.device), group].argmin(dim=1)  # [B]
+    index = group * MIN_GROUP + within
+    if head < cols:
+        tail_low, tail_index = scores[:, head:].min(dim=1)
+        later = tail_low < low
+        low = torch.where(later, tail_low, low)
+        index = torch.where(later, tail_index + head, index)
+    return low, index
 
 
 def wrap_degrees(angle: Tensor) -> Tensor:
@@ -294,7 +323,7 @@ class NearestNeighborModel(nn.Module):
         best = torch.full((queries,), float("inf"), device=device)  # [B]
         best_idx = torch.zeros(queries, dtype=torch.int64, device=device)  # [B]
         for start in range(0, len(self), step):
-            low, idx = score(start, self.states[start : start + step]).min(dim=1)
+            low, idx = row_min(score(start, self.states[start : start + step]))
             better = low < best  # strict
             best = torch.where(better, low, best)
             best_idx = torch.where(better, idx + start, best_idx)

@@ -6,8 +6,10 @@ import pytest
 import torch
 
 from plastic_torch.teammate_model import (
+    MIN_GROUP,
     NearestNeighborModel,
     TeammateModelConfig,
+    row_min,
     wrap_degrees,
 )
 
@@ -24,6 +26,26 @@ def random_model(m=500, d=4, seed=0, **config) -> NearestNeighborModel:
 
 def queries(b=64, d=4, seed=1):
     return torch.randn(b, d, generator=torch.Generator().manual_seed(seed))
+
+
+@pytest.mark.parametrize("cols", [1, MIN_GROUP - 1, MIN_GROUP, 3 * MIN_GROUP, 3 * MIN_GROUP + 37])
+def test_row_min_is_min_over_rows_bit_for_bit(cols):
+    """Values and first-occurrence indices as ``min(dim=1)`` gives them: coarse values tie
+    often, within a group, across groups and between the groups and the tail columns."""
+    g = torch.Generator().manual_seed(cols)
+    scores = torch.round(torch.randn(40, cols, generator=g) * 2) / 2  # many ties
+    scores[0] = 3.0  # a whole row of ties: index 0
+    scores[1, -1] = -50.0  # the minimum in the last column (the tail, when there is one)
+    if cols > MIN_GROUP:
+        scores[2, [5, MIN_GROUP + 5, cols - 1]] = -60.0  # ties across groups and the tail
+        scores[3, [MIN_GROUP + 7, MIN_GROUP + 3]] = -70.0  # the earlier of two in one group
+    scores[4, :] = float("inf")
+    scores[4, cols // 2] = 1e30
+    for view in (scores, scores[:, : max(1, cols - 1)]):  # a strided view too
+        low, index = row_min(view)
+        expected = view.min(dim=1)
+        assert torch.equal(low, expected.values)
+        assert torch.equal(index, expected.indices)
 
 
 @pytest.mark.parametrize("mode", ["donot_use_mm_for_euclid_dist", "use_mm_for_euclid_dist"])
