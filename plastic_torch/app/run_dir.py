@@ -122,13 +122,20 @@ class RunDir:
         return self.root / "tb" / f"{stage}__{time.strftime('%Y%m%d-%H%M%S')}"
 
     @contextlib.contextmanager
-    def stage(self, exp: ExperimentConfig, stage: str, env_version: str) -> Iterator[dict]:
+    def stage(
+        self, exp: ExperimentConfig, stage: str, env_version: str, results: str = "results"
+    ) -> Iterator[dict]:
         """Run a stage in this folder, alone: a lock that a second process asking for the folder
         is refused (naming the holder), ``config.toml`` and the stage's ``provenance.json``
         entry at the start, then its wall time, peak memory and whether it finished at the end
-        (also on an error). Yields the record, which results files embed."""
+        (also on an error). Yields the record, which results files embed.
+
+        ``results``: the results folder a stage writes into; a stage into another folder than
+        the default is recorded as ``"<stage>:<folder>"``, beside the default's record, not over
+        it."""
+        key = stage if results == "results" else f"{stage}:{results}"
         with self._lock():
-            yield from self._recorded(exp, stage, env_version)
+            yield from self._recorded(exp, stage, env_version, key)
 
     @contextlib.contextmanager
     def _lock(self) -> Iterator[None]:
@@ -152,20 +159,22 @@ class RunDir:
             finally:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
-    def _recorded(self, exp: ExperimentConfig, stage: str, env_version: str) -> Iterator[dict]:
+    def _recorded(
+        self, exp: ExperimentConfig, stage: str, env_version: str, key: str
+    ) -> Iterator[dict]:
         atomic_write_text(self.root / "config.toml", to_toml(exp))
         record = provenance(exp, stage, env_version)
-        self.records[stage] = record
+        self.records[key] = record
         started = time.perf_counter()
         record["finished"] = False
-        self._save(stage, record)
+        self._save(key, record)
         try:
             yield record
             record["finished"] = True
         finally:
             record["wall_s"] = round(time.perf_counter() - started, 1)
             record["peak_memory_mb"] = _peak_memory_mb()
-            self._save(stage, record)
+            self._save(key, record)
 
     def _save(self, stage: str, record: dict[str, Any]) -> None:
         path = self.root / "provenance.json"

@@ -100,7 +100,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     if episodes < 1:
         raise ValueError(f"crossplay.episodes = {episodes}: must be >= 1 to play a cross-play")
     out = check_writable(run_dir.results(exp.evaluate.results))
-    with run_dir.stage(exp, "crossplay", spec.env_version) as record:
+    with run_dir.stage(exp, "crossplay", spec.env_version, exp.evaluate.results) as record:
         library = load_library(exp, run_dir.library(), spec)
         started = time.perf_counter()
         rows = list(actors(exp, spec, library))

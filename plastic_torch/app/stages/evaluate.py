@@ -42,7 +42,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     settings = exp.evaluate
     check_methods(settings.methods)
     out = check_writable(run_dir.results(settings.results))  # before the work, not after
-    with run_dir.stage(exp, "evaluate", spec.env_version) as record:
+    with run_dir.stage(exp, "evaluate", spec.env_version, settings.results) as record:
         library = load_library(exp, run_dir.library(), spec)
         types = trial_types(exp, settings.trials, len(library))
         cache = PieceCache(out / ".pieces" / "evaluate")

@@ -128,6 +128,19 @@ def test_a_stage_records_its_config_and_provenance(tmp_path):
     assert stages["evaluate"]["finished"] is False and stages["train"]["finished"] is True
 
 
+def test_a_stage_into_another_results_folder_keeps_the_default_record(tmp_path):
+    """``plastic evaluate --results eval_x`` records itself beside the main evaluation."""
+    exp = load_experiment(None, ["name='p'"])
+    run = RunDir(tmp_path / "p__0")
+    with run.stage(exp, "evaluate", "v9") as main:
+        pass
+    with run.stage(exp, "evaluate", "v9", results="eval_x") as variant:
+        pass
+    stages = json.loads((run.root / "provenance.json").read_text())["stages"]
+    assert stages["evaluate"] == main and stages["evaluate:eval_x"] == variant
+    assert variant["stage"] == "evaluate" and variant["finished"] is True
+
+
 def test_simulation_commands_take_one_thread_unless_told(monkeypatch):
     import torch
 
