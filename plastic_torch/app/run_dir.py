@@ -2,10 +2,11 @@
 
 ``runs/<name>__<seed>/`` holds one experiment: ``data/<type>/`` (exploration shards),
 ``library/`` (the policy library), ``<results>/`` (evaluations), ``tb/<stage>__<time>/``
-(tensorboard), ``config.toml`` (the resolved config of the latest stage) and
-``provenance.json`` (per stage: the env version, ``git describe`` and whether the tree was
-dirty, the command line, package versions, device, threads, machine, date, wall time and peak
-memory). Every results file a stage writes carries its stage's provenance record.
+(tensorboard), ``config.toml`` (the resolved config of the latest stage; a stage into another
+results folder writes its own there) and ``provenance.json`` (per stage: the env version, ``git
+describe`` and whether the tree was dirty, the command line, package versions, device, threads,
+machine, date, wall time and peak memory). Every results file a stage writes carries its
+stage's provenance record.
 """
 
 from __future__ import annotations
@@ -132,10 +133,12 @@ class RunDir:
 
         ``results``: the results folder a stage writes into; a stage into another folder than
         the default is recorded as ``"<stage>:<folder>"``, beside the default's record, not over
-        it."""
-        key = stage if results == "results" else f"{stage}:{results}"
+        it, and writes its config into that folder, not over the run's ``config.toml``."""
+        variant = results != "results"
+        key = f"{stage}:{results}" if variant else stage
+        config_path = (self.results(results) if variant else self.root) / "config.toml"
         with self._lock():
-            yield from self._recorded(exp, stage, env_version, key)
+            yield from self._recorded(exp, stage, env_version, key, config_path)
 
     @contextlib.contextmanager
     def _lock(self) -> Iterator[None]:
@@ -160,9 +163,10 @@ class RunDir:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
     def _recorded(
-        self, exp: ExperimentConfig, stage: str, env_version: str, key: str
+        self, exp: ExperimentConfig, stage: str, env_version: str, key: str, config_path: Path
     ) -> Iterator[dict]:
-        atomic_write_text(self.root / "config.toml", to_toml(exp))
+        config_path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(config_path, to_toml(exp))
         record = provenance(exp, stage, env_version)
         self.records[key] = record
         started = time.perf_counter()

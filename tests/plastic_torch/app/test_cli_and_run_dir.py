@@ -129,16 +129,20 @@ def test_a_stage_records_its_config_and_provenance(tmp_path):
 
 
 def test_a_stage_into_another_results_folder_keeps_the_default_record(tmp_path):
-    """``plastic evaluate --results eval_x`` records itself beside the main evaluation."""
+    """``plastic evaluate --results eval_x`` records itself, and its config, beside the main
+    evaluation."""
     exp = load_experiment(None, ["name='p'"])
+    variant_exp = load_experiment(None, ["name='p'", "evaluate.trials=7"])
     run = RunDir(tmp_path / "p__0")
     with run.stage(exp, "evaluate", "v9") as main:
         pass
-    with run.stage(exp, "evaluate", "v9", results="eval_x") as variant:
+    with run.stage(variant_exp, "evaluate", "v9", results="eval_x") as variant:
         pass
     stages = json.loads((run.root / "provenance.json").read_text())["stages"]
     assert stages["evaluate"] == main and stages["evaluate:eval_x"] == variant
     assert variant["stage"] == "evaluate" and variant["finished"] is True
+    assert load_experiment(run.root / "config.toml").evaluate.trials == exp.evaluate.trials
+    assert load_experiment(run.results("eval_x") / "config.toml").evaluate.trials == 7
 
 
 def test_simulation_commands_take_one_thread_unless_told(monkeypatch):
