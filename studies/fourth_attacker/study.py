@@ -24,10 +24,8 @@ A variant file::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +36,7 @@ from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.state import Status
+from studies.variant_runner import run_variants, study_parser
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
@@ -151,14 +150,16 @@ def differences(record: dict[str, Any]) -> list[str]:
     return [f"no recorded line for {want} with these episodes and seed"]
 
 
+def report(record: dict[str, Any], diffs: list[str] | None) -> str:
+    """The record as JSON, or with ``--check`` whether it is as recorded."""
+    if diffs is None:
+        return json.dumps(record)
+    verdict = "identical" if not diffs else "DIFFERS " + "; ".join(diffs)
+    return f"{record['variant']}: {verdict} ({record['seconds']} s)"
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("variants", nargs="*", help="names of variants/*.toml")
-    parser.add_argument("--all", action="store_true", help="every variant")
-    parser.add_argument("--episodes", type=int, default=1000, help="per teammate type")
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--out", type=Path, default=OUT)
-    parser.add_argument("--check", action="store_true", help="compare with results.jsonl")
+    parser = study_parser(__doc__.splitlines()[0], 1000, "per teammate type", OUT)
     parser.add_argument("--list", action="store_true", help="check and list the variants")
     args = parser.parse_args()
     every = sorted(p.stem for p in VARIANTS.glob("*.toml"))
@@ -166,22 +167,7 @@ def main() -> None:
         for name in every:
             print(f"{name}: {describe(Variant.load(name))}")
         return
-    names = every if args.all else args.variants
-    if not names:
-        parser.error("name variants or give --all")
-    args.out.mkdir(parents=True, exist_ok=True)
-    failed = False
-    for name in names:
-        record = run(name, args.episodes, args.seed)
-        (args.out / f"{name}.json").write_text(json.dumps(record) + "\n")
-        line = json.dumps(record)
-        if args.check:
-            diffs = differences(record)
-            failed |= bool(diffs)
-            line = f"{name}: " + ("identical" if not diffs else "DIFFERS " + "; ".join(diffs))
-            line += f" ({record['seconds']} s)"
-        print(line, flush=True)
-    sys.exit(1 if failed else 0)
+    run_variants(parser, args, every, run, differences, report)
 
 
 if __name__ == "__main__":

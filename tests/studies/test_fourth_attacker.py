@@ -3,31 +3,30 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
 STUDY = ROOT / "studies" / "fourth_attacker" / "study.py"
 
 
-def _study(*args: str) -> subprocess.CompletedProcess:
-    env = {"PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "PATH": ""}
-    return subprocess.run(
-        [sys.executable, str(STUDY), *args], capture_output=True, text=True, env=env, check=False
-    )
-
-
-def test_every_variant_file_is_valid():
-    done = _study("--list")
+def test_every_variant_file_is_valid(run_study):
+    done = run_study("fourth_attacker", "--list")
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
     assert len(lines) == len(list(STUDY.parent.glob("variants/*.toml"))) == 18
     assert any("4v5 vs dash power 85" in line and "pass_gain_min" in line for line in lines)
 
 
-def test_a_variant_writes_its_record(tmp_path):
-    done = _study("bystander", "no_passes__zonal85", "--episodes", "1", "--out", str(tmp_path))
+def test_a_variant_writes_its_record(tmp_path, run_study):
+    done = run_study(
+        "fourth_attacker",
+        "bystander",
+        "no_passes__zonal85",
+        "--episodes",
+        "1",
+        "--out",
+        str(tmp_path),
+    )
     assert done.returncode == 0, done.stderr
     record = json.loads((tmp_path / "bystander.json").read_text())
     assert record["recorded"] == {"variant": "bystander"}

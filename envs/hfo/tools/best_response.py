@@ -27,6 +27,7 @@ import torch
 from tensordict import TensorDictBase
 
 from envs.hfo.behaviors import STYLES, TeamStyle, play_scripted, resolve_teammate
+from envs.hfo.behaviors.team import TeammateSpec
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig
 from envs.hfo.reference_agents import HeuristicPolicy
@@ -53,7 +54,7 @@ Policy = Callable[[TensorDictBase], TensorDictBase]
 def play_policy(
     preset: str,
     make_policy: Callable[[str, int], Policy],
-    teammates: Sequence[str],
+    teammates: Sequence[TeammateSpec],
     episodes: int,
     seed: int = 0,
     num_envs: int | None = None,
@@ -229,15 +230,19 @@ def rule_family() -> dict[str, ResponseRule]:
 def best_response_table(
     preset: str,
     episodes: int,
-    types: Sequence[str] = tuple(STYLES),
+    types: Sequence[str] | Mapping[str, TeammateSpec] = tuple(STYLES),
     responses: Sequence[str] | Mapping[str, ResponseRule | None] | None = None,
     seed: int = 0,
     device: str = "cpu",
     progress: Callable[[str], None] | None = None,
 ) -> BestResponseTable:
-    """Play every response with every type (``episodes`` per cell). ``responses``: names of
-    :data:`DESIGNED_RESPONSES` (and ``"heuristic"``), or rules by name (None: the heuristic);
-    default: all designed responses and the heuristic."""
+    """Play every response with every type (``episodes`` per cell). ``types``: teammate type
+    names, or teammate types by the name the table gives them (a variant of a built-in type
+    under its name, say). ``responses``: names of :data:`DESIGNED_RESPONSES` (and
+    ``"heuristic"``), or rules by name (None: the heuristic); default: all designed responses
+    and the heuristic."""
+    names = list(types)
+    specs = list(types.values()) if isinstance(types, Mapping) else names
     if responses is None:
         responses = [*DESIGNED_RESPONSES, "heuristic"]
     if not isinstance(responses, Mapping):
@@ -249,14 +254,14 @@ def best_response_table(
     rows = []
     for name, rule in responses.items():
         rows.append(
-            play_policy(preset, _response_factory(rule), types, episodes, seed, device=device)
+            play_policy(preset, _response_factory(rule), specs, episodes, seed, device=device)
         )
         if progress is not None:
             progress(name)
     return BestResponseTable(
         preset,
         list(responses),
-        list(types),
+        names,
         episodes,
         torch.stack(rows),
         time.perf_counter() - start,

@@ -62,6 +62,20 @@ def test_unpassed_player_is_never_passed_to(world):
     assert torch.equal(knob[0][~to_3], base[0][~to_3])
 
 
+def test_pass_only_to_sends_every_pass_to_that_player(world):
+    style = STYLES["possession"]
+    base = _decide(world, style)
+    knob = _decide(world, dataclasses.replace(style, pass_only_to=0.0))
+    passes = knob[0] == Intent.PASS
+    assert int(passes.sum()) > 10 and bool((knob[3][passes] == 0).all())
+    assert int(((base[0] == Intent.PASS) & (base[3] != 0)).sum()) > 10  # the base passes about
+    to_0 = (base[0] == Intent.PASS) & (base[3] == 0)  # those it made to player 0 stay
+    assert int(to_0.sum()) > 10
+    kept = to_0 & (knob[0] == Intent.PASS)
+    assert int(kept.sum()) >= int(0.9 * int(to_0.sum()))
+    assert not bool((knob[0] == Intent.PASS)[world[3] == 0].any())  # player 0 does not pass
+
+
 def test_pass_gain_min_keeps_only_passes_that_gain_ground(world):
     # it bars the passes a holder chooses; a pressed holder's least risky way out is any pass
     config, state, b, p = world

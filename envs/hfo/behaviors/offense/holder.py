@@ -232,10 +232,11 @@ def _passable(
 ) -> torch.Tensor:
     """``[H, n_off]`` bool: the passes the rules allow at all, safe or not (to another attacker,
     forward for ``forward_only`` styles, within ``pass_reach`` and beyond ``pass_min_dist``,
-    inside the field, and not barred
-    by a knob)."""
+    inside the field, and not barred by a knob: ``unpassed_player``, ``pass_only_to``)."""
     lanes = torch.arange(lead.shape[1], device=lead.device)[None]  # [1, n_off]
     barred = (lanes == p[:, None]) | (lanes == style_param(style, "unpassed_player")[:, None])
+    only = style_param(style, "pass_only_to")[:, None]  # [H, 1]
+    barred |= (only >= 0) & (lanes != only)
     forward_ok = (lead[..., 0] >= me[:, None, 0] - BEHIND_SLACK) | (
         style_param(style, "forward_only")[:, None] < 0.5
     )

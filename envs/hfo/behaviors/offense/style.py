@@ -83,6 +83,7 @@ class OffenseStyle:
     unchasing_player: float = NOBODY  # offense index never sent to a loose ball as the quickest
     parked_player: float = NOBODY  # offense index that stands at PARK_SPOT off the ball
     overflow_ahead: float = 0.0  # 1: a position beyond a touchline moves ahead, not onto it
+    pass_only_to: float = NOBODY  # offense index that receives every pass (-1: anyone)
 
     def as_tensor(self, device="cpu") -> torch.Tensor:  # [S]
         return torch.tensor(dataclasses.astuple(self), dtype=torch.float32, device=device)
@@ -157,6 +158,10 @@ KNOBS: dict[str, str] = {
     "overflow_ahead": (
         "1: a position beyond a touchline moves ahead by as much as it overflows, "
         "instead of being clamped onto the line"
+    ),
+    "pass_only_to": (
+        "offense index that every pass goes to: a holder passes to that player or not at all "
+        "(role 0, the agent's place, makes the agent the team's hub; -1: anyone)"
     ),
 }
 

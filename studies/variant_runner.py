@@ -1,0 +1,54 @@
+"""What the studies' command lines share: the variants to run, one record each, and ``--check``.
+
+A study gives its variant names, a function that plays one variant into a JSON record, one that
+lists where a record differs from its recorded line, and one that reports a record as a line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+Record = dict[str, Any]
+
+
+def study_parser(description: str, episodes: int, episodes_help: str, out: Path):
+    """The options every study takes: variant names or ``--all``, ``--episodes``, ``--seed``,
+    ``--out`` and ``--check``."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("variants", nargs="*", help="names of variants/*.toml")
+    parser.add_argument("--all", action="store_true", help="every variant")
+    parser.add_argument("--episodes", type=int, default=episodes, help=episodes_help)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=out)
+    parser.add_argument("--check", action="store_true", help="compare with results.jsonl")
+    return parser
+
+
+def run_variants(
+    parser: argparse.ArgumentParser,
+    args: argparse.Namespace,
+    every: list[str],
+    run: Callable[[str, int, int], Record],
+    differences: Callable[[Record], list[str]],
+    report: Callable[[Record, list[str] | None], str],
+) -> None:
+    """Play the named variants (``every`` with ``--all``), write each record to
+    ``<out>/<name>.json``, print ``report(record, differences or None)`` for each, and exit 1 if
+    ``--check`` found a difference."""
+    names = every if args.all else args.variants
+    if not names:
+        parser.error("name variants or give --all")
+    args.out.mkdir(parents=True, exist_ok=True)
+    failed = False
+    for name in names:
+        record = run(name, args.episodes, args.seed)
+        (args.out / f"{name}.json").write_text(json.dumps(record) + "\n")
+        diffs = differences(record) if args.check else None
+        failed |= bool(diffs)
+        print(report(record, diffs), flush=True)
+    sys.exit(1 if failed else 0)
