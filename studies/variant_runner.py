@@ -29,6 +29,11 @@ def study_parser(description: str, episodes: int, episodes_help: str, out: Path)
     return parser
 
 
+def verdict(diffs: list[str]) -> str:
+    """``--check``'s word on a record: ``identical``, or ``DIFFERS`` and where."""
+    return "identical" if not diffs else "DIFFERS " + "; ".join(diffs)
+
+
 def run_variants(
     parser: argparse.ArgumentParser,
     args: argparse.Namespace,

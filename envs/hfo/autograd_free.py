@@ -2,8 +2,9 @@
 
 Nothing in a cycle needs gradients, yet in plain (or ``no_grad``) mode every one of its ~2,000
 small torch ops also bumps version counters and passes the autograd dispatch keys. Under
-``torch.inference_mode`` it does neither; at B = 4096 a scripted cycle is about 15 % faster, with
-the same results bit for bit ([docs/performance.md](../../docs/performance.md)).
+``torch.inference_mode`` it does neither; at B = 4096 a scripted cycle is about 7 % faster in
+limited HFO and 3 % in full HFO, with the same results bit for bit
+([docs/performance.md](../../docs/performance.md)).
 
 Tensors made in inference mode cannot be edited in place, nor saved for backward, outside it. So
 :func:`autograd_free` hands ordinary tensors back to a caller outside inference mode (those made

@@ -36,7 +36,7 @@ from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.state import Status
-from studies.variant_runner import run_variants, study_parser
+from studies.variant_runner import run_variants, study_parser, verdict
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
@@ -154,8 +154,7 @@ def report(record: dict[str, Any], diffs: list[str] | None) -> str:
     """The record as JSON, or with ``--check`` whether it is as recorded."""
     if diffs is None:
         return json.dumps(record)
-    verdict = "identical" if not diffs else "DIFFERS " + "; ".join(diffs)
-    return f"{record['variant']}: {verdict} ({record['seconds']} s)"
+    return f"{record['variant']}: {verdict(diffs)} ({record['seconds']} s)"
 
 
 def main() -> None:

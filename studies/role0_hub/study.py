@@ -36,7 +36,7 @@ from envs.hfo.behaviors import STYLES, OffenseStyle, TeamStyle, play_scripted
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.tools.best_response import best_response_table
-from studies.variant_runner import run_variants, study_parser
+from studies.variant_runner import run_variants, study_parser, verdict
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
@@ -127,7 +127,7 @@ def report(record: dict[str, Any], diffs: list[str] | None) -> str:
     """The summary line, and with ``--check`` whether the record is as recorded."""
     if diffs is None:
         return summary(record)
-    return summary(record) + " | " + ("identical" if not diffs else "DIFFERS " + "; ".join(diffs))
+    return f"{summary(record)} | {verdict(diffs)}"
 
 
 def main() -> None:
