@@ -83,6 +83,7 @@ def provenance(exp: ExperimentConfig, stage: str, env_version: str) -> dict[str,
         "stage": stage,
         "experiment": exp.name,
         "seed": exp.seed,
+        "config": json.loads(json.dumps(exp.to_dict())),  # the config as run, as JSON holds it
         "env_version": env_version,
         "git_describe": _git("describe", "--always", "--dirty", "--tags"),
         "git_commit": _git("rev-parse", "HEAD"),

@@ -22,7 +22,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     spec = task_spec(exp)
     settings = exp.capacity
     out = check_writable(run_dir.results(exp.evaluate.results))
-    with run_dir.stage(exp, "capacity", spec.env_version) as record:
+    with run_dir.stage(exp, "capacity", spec.env_version, exp.evaluate.results) as record:
         datasets = dict(zip(exp.env.teammates, load_datasets(exp, run_dir, spec), strict=True))
         records = capacity_study(
             datasets, list(settings.capacities), exp.model, spec, settings.test_episodes

@@ -115,7 +115,7 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
     sampled_methods, loo_methods = heldout_methods(exp)
     trials, episodes = exp.evaluate.trials, exp.evaluate.episodes
     root = check_writable(run_dir.results(exp.evaluate.results))
-    with run_dir.stage(exp, "heldout", spec.env_version) as record:
+    with run_dir.stage(exp, "heldout", spec.env_version, exp.evaluate.results) as record:
         library = load_library(exp, run_dir.library(), spec)
         generator = torch.Generator().manual_seed(derive_seed(exp.seed, "heldout.styles"))
         styles = sample_teams(exp.heldout.types, generator)

@@ -119,6 +119,7 @@ def test_a_stage_records_its_config_and_provenance(tmp_path):
     saved = json.loads((run.root / "provenance.json").read_text())["stages"]["train"]
     assert saved == record and saved["finished"] is True
     assert saved["env_version"] == "v9" and saved["packages"]["torch"]
+    assert saved["config"] == json.loads(json.dumps(exp.to_dict()))  # the config as run
     for key in ("git_describe", "git_dirty", "command", "device", "torch_threads", "machine"):
         assert key in saved
     assert saved["wall_s"] >= 0 and saved["peak_memory_mb"] > 0
@@ -143,6 +144,8 @@ def test_a_stage_into_another_results_folder_keeps_the_default_record(tmp_path):
     assert variant["stage"] == "evaluate" and variant["finished"] is True
     assert load_experiment(run.root / "config.toml").evaluate.trials == exp.evaluate.trials
     assert load_experiment(run.results("eval_x") / "config.toml").evaluate.trials == 7
+    assert variant["config"]["evaluate"]["trials"] == 7
+    assert main["config"]["evaluate"]["trials"] == exp.evaluate.trials
 
 
 def test_simulation_commands_take_one_thread_unless_told(monkeypatch):

@@ -225,6 +225,12 @@ def test_collect_train_and_load_the_library(tmp_path):
         assert "top pick" not in (results / setting / "table.md").read_text()
     sampled = json.loads((results / "heldout_sampled" / "results.json").read_text())
     held_styles = sampled["meta"]["styles"]
+    # the config as run, with its overrides, in the results and in the run's provenance
+    as_run = sampled["meta"]["provenance"]["config"]
+    assert as_run["heldout"]["types"] == 3 and as_run["evaluate"]["trials"] == 8
+    stages = json.loads((tmp_path / "runs" / "t__0" / "provenance.json").read_text())["stages"]
+    assert stages["heldout"]["config"] == as_run
+    assert stages["evaluate"]["config"]["evaluate"]["trials"] == 12
     assert len(held_styles) == 3 and all("shoot_range" in s["roles"][0] for s in held_styles)
     # the oracle: each fixed library policy with each held-out team, the regret to the best
     oracle = json.loads((results / "heldout_sampled" / "oracle.json").read_text())
