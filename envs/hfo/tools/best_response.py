@@ -10,8 +10,10 @@ table shows:
   response per type, averaged over types, minus the best single response's average).
 
 ``python -m envs.hfo.tools.best_response --preset limited --episodes 2000``; with ``--family``
-it plays the rules the designed responses were chosen from, and with ``--role-swap`` the
-all-scripted role-swap table (:func:`role_swap_table`).
+it plays the rules the designed responses were chosen from, with ``--rules a.json`` the family
+rules a JSON ``{type: rule}`` names in the types' places (:mod:`envs.hfo.tools.assign_responses`
+writes one), and with ``--role-swap`` the all-scripted role-swap table
+(:func:`role_swap_table`).
 """
 
 from __future__ import annotations
@@ -281,6 +283,9 @@ def main() -> None:
     parser.add_argument(
         "--role-swap", action="store_true", help="the all-scripted role-swap table instead"
     )
+    parser.add_argument(
+        "--rules", help="a JSON {type: family rule} (assign_responses --json): play those rules"
+    )
     parser.add_argument("--json", help="also write the table as JSON here")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -292,6 +297,14 @@ def main() -> None:
                 json.dump(table.to_json(), f, indent=1)
         return
     responses = rule_family() if args.family else args.responses
+    if args.rules:
+        with open(args.rules) as f:
+            named = json.load(f)
+        family = rule_family()
+        unknown = sorted(set(named.values()) - set(family))
+        if unknown:
+            raise SystemExit(f"--rules {args.rules}: {unknown} are not rules of rule_family()")
+        responses = {t: family[rule] for t, rule in named.items()} | {"heuristic": None}
     table = best_response_table(
         args.preset,
         args.episodes,

@@ -1,0 +1,74 @@
+"""The best assignment of distinct family rules to types, on hand-made tables."""
+
+import pytest
+import torch
+
+from envs.hfo.tools.assign_responses import assign_rules, margins_of
+from envs.hfo.tools.best_response import BestResponseTable
+
+# rules (rows) x types (columns): three specialists and a generalist
+RATE = torch.tensor(
+    [
+        [0.50, 0.30, 0.30],
+        [0.40, 0.40, 0.20],
+        [0.30, 0.20, 0.50],
+        [0.45, 0.45, 0.45],
+    ],
+    dtype=torch.float64,
+)
+
+
+def test_the_specialists_win_over_an_assignment_with_the_generalist():
+    # both clear all three margins; the specialists' capped sum is larger (0.10 + 0.10 + 0.12
+    # against 0.05 + 0.12 + 0.05 with the generalist for the second type)
+    found = assign_rules(RATE)
+    assert found.rules == [0, 1, 2] and found.cleared == 3
+    assert found.margins == pytest.approx([0.10, 0.10, 0.20])
+
+
+def test_margins_are_the_best_response_table_s():
+    names = ["striker", "presser", "target_man"]
+    goals = (RATE[[0, 1, 2]] * 1000).round().long()
+    table = BestResponseTable("limited", names, names, 1000, goals)
+    expected = margins_of(RATE, torch.tensor([[0, 1, 2]]))[0]
+    assert list(table.margins().values()) == pytest.approx(expected.tolist())
+
+
+def test_a_rule_best_for_every_type_is_given_to_one_type_only():
+    rate = torch.tensor([[0.9, 0.9], [0.1, 0.5], [0.2, 0.1]], dtype=torch.float64)
+    found = assign_rules(rate)
+    assert len(set(found.rules)) == 2
+    # with rule 0 in either place the other type's margin is below 0; rules 2 and 1 give
+    # margins 0.2 - 0.1 and 0.5 - 0.1: a generalist makes no margins, however good
+    assert found.rules == [2, 1] and found.cleared == 2
+    assert found.margins == pytest.approx([0.1, 0.4])
+
+
+def test_too_few_rules_are_refused():
+    with pytest.raises(ValueError, match="as many rules as types"):
+        assign_rules(torch.rand(2, 3))
+
+
+def test_best_response_plays_an_assignment_by_rule_name(tmp_path, monkeypatch, capsys):
+    import json
+    import sys
+
+    from envs.hfo.tools import best_response
+
+    rules = tmp_path / "a.json"
+    rules.write_text(json.dumps({"striker": "nobody/stay/feed"}))
+    monkeypatch.setattr(sys, "argv", ["best_response", "--rules", str(rules)])
+    with pytest.raises(SystemExit, match=r"\['nobody/stay/feed'\] are not rules"):
+        best_response.main()
+    rules.write_text(json.dumps({"striker": "never/stay/feed", "presser": "always/stay/feed"}))
+    out = tmp_path / "t.json"
+    argv = ["best_response", "--rules", str(rules), "--episodes", "2", "--json", str(out)]
+    monkeypatch.setattr(sys, "argv", argv)
+    threads = torch.get_num_threads()
+    try:
+        best_response.main()  # sets one thread
+    finally:
+        torch.set_num_threads(threads)
+    table = json.loads(out.read_text())
+    assert table["responses"] == ["striker", "presser", "heuristic"]
+    assert set(table["margins"]) == {"striker", "presser"}  # the assigned rules are designed
