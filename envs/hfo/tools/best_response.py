@@ -45,6 +45,7 @@ from envs.hfo.state import Status
 __all__ = [
     "BestResponseTable",
     "best_response_table",
+    "named_rules",
     "play_policy",
     "role_swap_table",
     "rule_family",
@@ -229,6 +230,18 @@ def rule_family() -> dict[str, ResponseRule]:
     return rules
 
 
+def named_rules(path: str) -> dict[str, ResponseRule]:
+    """A JSON file ``{row name: rule name of rule_family()}`` -> the rules by row name;
+    SystemExit naming the file and the names that are not family rules."""
+    with open(path) as f:
+        named = json.load(f)
+    family = rule_family()
+    unknown = sorted(set(named.values()) - set(family))
+    if unknown:
+        raise SystemExit(f"{path}: {unknown} are not rules of rule_family()")
+    return {row: family[rule] for row, rule in named.items()}
+
+
 def best_response_table(
     preset: str,
     episodes: int,
@@ -298,13 +311,7 @@ def main() -> None:
         return
     responses = rule_family() if args.family else args.responses
     if args.rules:
-        with open(args.rules) as f:
-            named = json.load(f)
-        family = rule_family()
-        unknown = sorted(set(named.values()) - set(family))
-        if unknown:
-            raise SystemExit(f"--rules {args.rules}: {unknown} are not rules of rule_family()")
-        responses = {t: family[rule] for t, rule in named.items()} | {"heuristic": None}
+        responses = {**named_rules(args.rules), "heuristic": None}
     table = best_response_table(
         args.preset,
         args.episodes,

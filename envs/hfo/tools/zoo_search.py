@@ -20,7 +20,9 @@ Full HFO's roles 2 and 3 (a type's *support*; limited HFO has no role 2) were fo
 way, with role 0 and role 1 fixed: ``--supports 120:160 --preset full --episodes 120 --seed 21``
 plays every type with every support of :func:`support_pool` and the designed responses;
 ``--shortlist s.json --family --episodes 300 --seed 22`` replays a shortlist with the whole
-family; ``--select-supports`` prints the team :func:`choose_team` keeps: one support per type,
+family, and ``--rules r.json`` with the rules a JSON ``{row: family rule}`` names (a candidate
+rule beside the other types' designed responses, to check a margin on another seed);
+``--select-supports`` prints the team :func:`choose_team` keeps: one support per type,
 its team plausible, by a grouped conflict search.
 """
 
@@ -43,7 +45,7 @@ from envs.hfo.behaviors.offense.style import OffenseStyle
 from envs.hfo.behaviors.offense.zoo import ROLE0
 from envs.hfo.behaviors.team import TEAMMATES
 from envs.hfo.responses import ResponseRule
-from envs.hfo.tools.best_response import best_response_table, rule_family
+from envs.hfo.tools.best_response import best_response_table, named_rules, rule_family
 
 __all__ = [
     "PASS_CONVENTIONS",
@@ -296,6 +298,9 @@ def main() -> None:
     parser.add_argument(
         "--shortlist", help="with --supports: a JSON file {type: [support names]} to play only"
     )
+    parser.add_argument(
+        "--rules", help="with --supports: a JSON {row: family rule} of the rules to play"
+    )
     parser.add_argument("--select-supports", nargs="+", help="support files: the best team")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -347,7 +352,7 @@ def _play_supports_cli(args: argparse.Namespace) -> None:
     from envs.hfo.behaviors.offense.zoo import STYLES
 
     types = args.types.split(",") if args.types else list(STYLES)
-    rules = rule_family() if args.family else None
+    rules = rule_family() if args.family else named_rules(args.rules) if args.rules else None
     start = time.perf_counter()
     pool: Mapping = support_pool(_indices(args.supports))
     if args.shortlist:
@@ -355,7 +360,7 @@ def _play_supports_cli(args: argparse.Namespace) -> None:
             shortlist = json.load(f)
         pool = {t: {name: pool[name] for name in shortlist[t]} for t in types}
     records = play_supports(types, pool, args.episodes, args.seed, args.preset, rules=rules)
-    rule_names = list(rule_family()) if args.family else None
+    rule_names = list(rules) if rules else None
     meta = {"rules": rule_names, "episodes": args.episodes, "seed": args.seed}
     if args.json:
         with open(args.json, "w") as f:
