@@ -481,14 +481,21 @@ def load_experiment(
     return exp
 
 
-def to_toml(exp: ExperimentConfig) -> str:
-    """The resolved config as TOML (what ``config.toml`` in a run folder holds). Derived seeds
-    are left out (they follow from ``seed``); a field whose value is None is written as a
-    comment, since TOML has no null."""
+def config_document(exp: ExperimentConfig) -> dict[str, Any]:
+    """The resolved config as a config file gives it: every field, less the derived seeds (they
+    follow from ``seed``) and ``fqi.device`` (it follows from ``device``)."""
     doc = exp.to_dict()
     for table in _SEEDED:
         doc[table].pop("seed", None)
     doc["fqi"].pop("device", None)
+    return doc
+
+
+def to_toml(exp: ExperimentConfig) -> str:
+    """The resolved config as TOML (what ``config.toml`` in a run folder holds:
+    :func:`config_document`); a field whose value is None is written as a comment, since TOML
+    has no null."""
+    doc = config_document(exp)
     lines = [f"{k} = {_toml_value(doc.pop(k))}" for k in ("name", "seed", "device")]
     lines += _toml_tables(doc, [])
     return "\n".join(lines) + "\n"

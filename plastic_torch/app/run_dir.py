@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from plastic_torch.app.config import ExperimentConfig, to_toml
+from plastic_torch.app.config import ExperimentConfig, config_document, to_toml
 from plastic_torch.files import atomic_write_text
 
 __all__ = ["RUNS", "RunDir", "provenance"]
@@ -83,7 +83,7 @@ def provenance(exp: ExperimentConfig, stage: str, env_version: str) -> dict[str,
         "stage": stage,
         "experiment": exp.name,
         "seed": exp.seed,
-        "config": json.loads(json.dumps(exp.to_dict())),  # the config as run, as JSON holds it
+        "config": json.loads(json.dumps(config_document(exp))),  # as run, as JSON holds it
         "env_version": env_version,
         "git_describe": _git("describe", "--always", "--dirty", "--tags"),
         "git_commit": _git("rev-parse", "HEAD"),

@@ -6,7 +6,7 @@ different, so that as many types as possible have a **margin** (its rule's rate 
 the best rate of the other types' rules with it, as :meth:`BestResponseTable.margins` measures
 designed responses) of at least :data:`MARGIN`; among those, the largest sum of margins, each
 capped at :data:`CAP`. The search is exhaustive over each type's ``top`` best rules in its
-column (``top ** types`` assignments, in chunks).
+column (``top ** types`` assignments, in chunks); a rule outside them is not tried.
 
 Chosen on one table, the margins are biased upwards (the best of many noisy cells): play the
 assignment again on another seed before reading them (``best_response --rules a.json``).
@@ -74,7 +74,8 @@ def assign_rules(rate: torch.Tensor, top: int = 10) -> Assignment:
         rules = best_rows[columns, digits]  # [n, T]
         distinct = (rules[:, pairs[0]] != rules[:, pairs[1]]).all(dim=1)  # [n]
         margin = margins_of(rate, rules)
-        score = (margin >= MARGIN - 1e-12).sum(dim=1) * (t * CAP + 1.0)
+        # a cleared margin outweighs any capped sum: the sums lie within [-t, t * CAP]
+        score = (margin >= MARGIN - 1e-12).sum(dim=1) * (t * (1.0 + CAP) + 1.0)
         score = score + margin.clamp(max=CAP).sum(dim=1)
         score = score.masked_fill(~distinct, float("-inf"))
         i = int(score.argmax())
@@ -96,7 +97,7 @@ def main() -> None:
     rate = torch.tensor(table["goals"], dtype=torch.float64) / table["episodes"]
     found = assign_rules(rate, args.top)
     names = table["responses"]
-    print(f"{found.cleared} of {len(found.margins)} margins >= {MARGIN}")
+    print(f"{found.cleared} of {len(found.margins)} margins >= {MARGIN}\n")
     print("| type | rule | own rate | margin |\n|---|---|---|---|")
     for t, (row, margin) in enumerate(zip(found.rules, found.margins)):
         print(f"| {table['types'][t]} | {names[row]} | {rate[row, t]:.3f} | {margin:+.3f} |")

@@ -311,6 +311,8 @@ def main() -> None:
         return
     responses = rule_family() if args.family else args.responses
     if args.rules:
+        if args.family or args.responses:
+            raise SystemExit("--rules names the rows to play: leave out --family and --responses")
         responses = {**named_rules(args.rules), "heuristic": None}
     table = best_response_table(
         args.preset,

@@ -352,6 +352,8 @@ def _play_supports_cli(args: argparse.Namespace) -> None:
     from envs.hfo.behaviors.offense.zoo import STYLES
 
     types = args.types.split(",") if args.types else list(STYLES)
+    if args.family and args.rules:
+        raise SystemExit("--family plays the whole family; --rules plays the rules named: one")
     rules = rule_family() if args.family else named_rules(args.rules) if args.rules else None
     start = time.perf_counter()
     pool: Mapping = support_pool(_indices(args.supports))
@@ -362,6 +364,9 @@ def _play_supports_cli(args: argparse.Namespace) -> None:
     records = play_supports(types, pool, args.episodes, args.seed, args.preset, rules=rules)
     rule_names = list(rules) if rules else None
     meta = {"rules": rule_names, "episodes": args.episodes, "seed": args.seed}
+    if args.rules:  # the rows are named by the file: record which rule each played
+        with open(args.rules) as f:
+            meta["rule_of_row"] = json.load(f)
     if args.json:
         with open(args.json, "w") as f:
             elapsed = time.perf_counter() - start

@@ -44,6 +44,29 @@ def test_a_rule_best_for_every_type_is_given_to_one_type_only():
     assert found.margins == pytest.approx([0.1, 0.4])
 
 
+def test_more_cleared_margins_win_over_a_larger_sum():
+    # a generalist (row 0) and three weak specialists: the specialists alone make three margins
+    # of 0.04 (none cleared, capped sum 0.12); the generalist in any place clears its margin
+    # (1.0) and leaves the other two at -0.96 (sum -1.8): one cleared margin is more
+    rate = torch.tensor(
+        [[1.0, 1.0, 1.0], [0.0, 0.04, 0.0], [0.0, 0.0, 0.04], [0.04, 0.0, 0.0]],
+        dtype=torch.float64,
+    )
+    assert margins_of(rate, torch.tensor([[3, 1, 2]]))[0].tolist() == pytest.approx([0.04] * 3)
+    found = assign_rules(rate)
+    assert found.cleared == 1 and 0 in found.rules
+
+
+def test_the_search_gives_the_same_answer_in_small_chunks(monkeypatch):
+    import envs.hfo.tools.assign_responses as module
+
+    rate = torch.rand(9, 4, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+    whole = assign_rules(rate, top=5)
+    monkeypatch.setattr(module, "CHUNK", 7)  # 625 assignments in 90 chunks
+    chunked = assign_rules(rate, top=5)
+    assert chunked == whole
+
+
 def test_too_few_rules_are_refused():
     with pytest.raises(ValueError, match="as many rules as types"):
         assign_rules(torch.rand(2, 3))
@@ -70,5 +93,9 @@ def test_best_response_plays_an_assignment_by_rule_name(tmp_path, monkeypatch, c
     finally:
         torch.set_num_threads(threads)
     table = json.loads(out.read_text())
+    assert best_response.named_rules(str(rules)) == {
+        "striker": best_response.rule_family()["never/stay/feed"],  # the family's, by name
+        "presser": best_response.rule_family()["always/stay/feed"],
+    }
     assert table["responses"] == ["striker", "presser", "heuristic"]
     assert set(table["margins"]) == {"striker", "presser"}  # the assigned rules are designed

@@ -10,7 +10,7 @@ import pytest
 import tomllib
 
 from plastic_torch.app.cli import FLAGS, _experiment, build_parser, main
-from plastic_torch.app.config import field_type, load_experiment, to_toml
+from plastic_torch.app.config import config_document, field_type, load_experiment, to_toml
 from plastic_torch.app.run_dir import RunDir
 from plastic_torch.app.seeds import STREAMS, derive_seed
 
@@ -119,7 +119,11 @@ def test_a_stage_records_its_config_and_provenance(tmp_path):
     saved = json.loads((run.root / "provenance.json").read_text())["stages"]["train"]
     assert saved == record and saved["finished"] is True
     assert saved["env_version"] == "v9" and saved["packages"]["torch"]
-    assert saved["config"] == json.loads(json.dumps(exp.to_dict()))  # the config as run
+    # the config as run: config.toml's fields, which read back as the same experiment
+    assert saved["config"] == json.loads(json.dumps(config_document(exp)))
+    again = tmp_path / "again.toml"
+    again.write_text((run.root / "config.toml").read_text())
+    assert json.loads(json.dumps(config_document(load_experiment(again)))) == saved["config"]
     for key in ("git_describe", "git_dirty", "command", "device", "torch_threads", "machine"):
         assert key in saved
     assert saved["wall_s"] >= 0 and saved["peak_memory_mb"] > 0
