@@ -30,6 +30,10 @@ from plastic_torch.files import atomic_write_text
 
 __all__ = ["RUNS", "RunDir", "provenance"]
 
+#: the results folder of a run (``[evaluate] results``'s default); a stage into another one
+#: records itself beside it
+DEFAULT_RESULTS = "results"
+
 RUNS = Path("runs")
 _PACKAGES = ("torch", "numpy", "torchrl", "tensordict", "tensorboard")
 
@@ -116,7 +120,7 @@ class RunDir:
     def library(self, name: str = "library") -> Path:
         return self.root / name
 
-    def results(self, name: str = "results") -> Path:
+    def results(self, name: str = DEFAULT_RESULTS) -> Path:
         return self.root / name
 
     def tensorboard(self, stage: str) -> Path:
@@ -125,7 +129,7 @@ class RunDir:
 
     @contextlib.contextmanager
     def stage(
-        self, exp: ExperimentConfig, stage: str, env_version: str, results: str = "results"
+        self, exp: ExperimentConfig, stage: str, env_version: str, results: str = DEFAULT_RESULTS
     ) -> Iterator[dict]:
         """Run a stage in this folder, alone: a lock that a second process asking for the folder
         is refused (naming the holder), ``config.toml`` and the stage's ``provenance.json``
@@ -135,7 +139,7 @@ class RunDir:
         ``results``: the results folder a stage writes into; a stage into another folder than
         the default is recorded as ``"<stage>:<folder>"``, beside the default's record, not over
         it, and writes its config into that folder, not over the run's ``config.toml``."""
-        variant = results != "results"
+        variant = results != DEFAULT_RESULTS
         key = f"{stage}:{results}" if variant else stage
         config_path = (self.results(results) if variant else self.root) / "config.toml"
         with self._lock():

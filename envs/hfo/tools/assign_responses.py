@@ -39,7 +39,12 @@ class Assignment:
     @property
     def cleared(self) -> int:
         """Types whose margin is at least :data:`MARGIN`."""
-        return sum(m >= MARGIN - 1e-12 for m in self.margins)
+        return int(clears(torch.tensor(self.margins, dtype=torch.float64)).sum())
+
+
+def clears(margin: torch.Tensor) -> torch.Tensor:
+    """Which margins reach :data:`MARGIN` (bool, same shape), float rounding forgiven."""
+    return margin >= MARGIN - 1e-12
 
 
 def margins_of(rate: torch.Tensor, rules: torch.Tensor) -> torch.Tensor:
@@ -75,7 +80,7 @@ def assign_rules(rate: torch.Tensor, top: int = 10) -> Assignment:
         distinct = (rules[:, pairs[0]] != rules[:, pairs[1]]).all(dim=1)  # [n]
         margin = margins_of(rate, rules)
         # a cleared margin outweighs any capped sum: the sums lie within [-t, t * CAP]
-        score = (margin >= MARGIN - 1e-12).sum(dim=1) * (t * (1.0 + CAP) + 1.0)
+        score = clears(margin).sum(dim=1) * (t * (1.0 + CAP) + 1.0)
         score = score + margin.clamp(max=CAP).sum(dim=1)
         score = score.masked_fill(~distinct, float("-inf"))
         i = int(score.argmax())
