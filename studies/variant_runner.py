@@ -7,13 +7,30 @@ lists where a record differs from its recorded line, and one that reports a reco
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from envs.hfo.behaviors import OffenseStyle, TeamStyle
+from envs.hfo.config_util import ConfigError, strict_from_dict
+
 Record = dict[str, Any]
+
+
+def with_role_fields(team: TeamStyle, roles: dict, n_roles: int, where: str) -> TeamStyle:
+    """``team`` with ``roles`` (a role index as a string -> :class:`OffenseStyle` fields) set in
+    its first ``n_roles`` roles; a ConfigError naming ``where`` for a role outside them."""
+    bad = sorted(k for k in roles if k not in {str(r) for r in range(n_roles)})
+    if bad:
+        raise ConfigError(f"[{where}] roles {bad} are not roles 0-{n_roles - 1}")
+    styles = []
+    for r in range(n_roles):
+        fields = {**dataclasses.asdict(team.role(r)), **roles.get(str(r), {})}
+        styles.append(strict_from_dict(OffenseStyle, fields, f"{where}: roles.{r}"))
+    return TeamStyle(tuple(styles))
 
 
 def study_parser(description: str, episodes: int, episodes_help: str, out: Path):

@@ -25,18 +25,17 @@ A variant file::
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from envs.hfo.behaviors import STYLES, OffenseStyle, TeamStyle, play_scripted
-from envs.hfo.config_util import ConfigError, strict_from_dict
+from envs.hfo.behaviors import STYLES, TeamStyle, play_scripted
+from envs.hfo.config_util import strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.tools.best_response import best_response_table
-from studies.variant_runner import run_variants, study_parser, verdict
+from studies.variant_runner import run_variants, study_parser, verdict, with_role_fields
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
@@ -57,21 +56,14 @@ class Variant:
     def load(cls, name: str) -> Variant:
         path = VARIANTS / f"{name}.toml"
         variant = strict_from_dict(cls, load_toml(path), str(path))
-        bad = sorted(k for k in variant.roles if k not in {str(r) for r in range(ROLES)})
-        if bad:
-            raise ConfigError(f"[{path}] roles {bad} are not roles 0-{ROLES - 1}")
+        variant.teams(str(path))  # every role and field checked
         return variant
 
-    def teams(self) -> dict[str, TeamStyle]:
+    def teams(self, where: str = "variant") -> dict[str, TeamStyle]:
         """The seven types with this variant's fields in its roles."""
-        teams = {}
-        for name, team in STYLES.items():
-            roles = []
-            for r in range(ROLES):
-                fields = {**dataclasses.asdict(team.role(r)), **self.roles.get(str(r), {})}
-                roles.append(strict_from_dict(OffenseStyle, fields, f"roles.{r}"))
-            teams[name] = TeamStyle(tuple(roles))
-        return teams
+        return {
+            name: with_role_fields(team, self.roles, ROLES, where) for name, team in STYLES.items()
+        }
 
 
 def run(name: str, episodes: int, seed: int) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from envs.hfo.behaviors import STYLES_V5 as STYLES
 from envs.hfo.behaviors import OffenseStyle, play_scripted
 from envs.hfo.behaviors.memory import Intent, TeamMemory
 from envs.hfo.behaviors.offense import style_offense
+from envs.hfo.behaviors.offense.formations import formation_index, home_positions
 from envs.hfo.behaviors.offense.holder import decide
 from envs.hfo.behaviors.offense.positions import PARK_SPOT, positions
 from envs.hfo.params import HFOConfig
@@ -74,6 +75,31 @@ def test_pass_only_to_sends_every_pass_to_that_player(world):
     kept = to_0 & (knob[0] == Intent.PASS)
     assert int(kept.sum()) >= int(0.9 * int(to_0.sum()))
     assert not bool((knob[0] == Intent.PASS)[world[3] == 0].any())  # player 0 does not pass
+
+
+def test_pass_to_home_aims_passes_to_player_0_at_role_0s_home(world):
+    config, state, b, p = world
+    table = formation_index("come_short")
+    style = dataclasses.replace(STYLES["possession"], pass_only_to=0.0, formation_table=table)
+    knob = dataclasses.replace(style, pass_to_home=1.0)
+    params = knob.as_tensor()[None].expand(B, -1)
+    intent, target, _, pass_to = decide(b, p, state, params, config.server)
+    passes = (intent == Intent.PASS) & (pass_to == 0)
+    assert int(passes.sum()) > 10
+    home = home_positions(torch.full((B, 1), int(table)), state.ball_pos, 1)[:, 0]  # [B, 2]
+    torch.testing.assert_close(target[passes], home[passes])
+    player0 = state.player_pos[:, 0]
+    assert float(vec_norm(target[passes] - player0[passes]).amin()) > 0.0  # not at the player
+    # without role 0 (Down One: offense player 0 plays role 1) it passes as the style does
+    down = decide(b, p, state, params, config.server, first_role=1)
+    plain = decide(b, p, state, style.as_tensor()[None].expand(B, -1), config.server)
+    assert all(torch.equal(x, y) for x, y in zip(down, plain))
+    # the lane formula has no homes: the knob does nothing there
+    lanes = dataclasses.replace(knob, formation_table=-1.0)
+    lane_plain = dataclasses.replace(style, formation_table=-1.0)
+    got = decide(b, p, state, lanes.as_tensor()[None].expand(B, -1), config.server)
+    want = decide(b, p, state, lane_plain.as_tensor()[None].expand(B, -1), config.server)
+    assert all(torch.equal(x, y) for x, y in zip(got, want))
 
 
 def test_pass_gain_min_keeps_only_passes_that_gain_ground(world):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import torch
 
 from envs.hfo.behaviors.memory import Intent
+from envs.hfo.behaviors.offense.formations import home_positions
 from envs.hfo.behaviors.offense.style import style_param
 from envs.hfo.geometry import direction_deg
 from envs.hfo.params import ServerParams
@@ -66,10 +67,12 @@ def decide(
     params: torch.Tensor,
     server: ServerParams,
     passer: torch.Tensor | None = None,
+    first_role: int = 0,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Decisions of the H holders (episode ``b`` ``[H]``, offense player ``p`` ``[H]``) without an
     intent, by their styles (``params`` ``[B, S]`` per episode or ``[B, n_off, S]`` per player).
-    ``passer`` (``[H]``, -1: none) is who made the pass in play, for wall passes.
+    ``passer`` (``[H]``, -1: none) is who made the pass in play, for wall passes; ``first_role``
+    the role offense player 0 plays (1: a team without role 0).
 
     Returns ``(intent [H], target [H, 2], speed [H], pass_to [H])`` (``pass_to`` is the holder
     itself unless it passes).
@@ -88,6 +91,8 @@ def decide(
     shot_speed = torch.full((H, SHOT_TARGETS), SHOT_SPEED, device=dev)
     mates, mates_vel = state.player_pos[b, :n_off], state.player_vel[b, :n_off]  # [H, n_off, 2]
     passes = _pass_candidates(style, ball, mates, mates_vel, server)
+    if first_role == 0:
+        passes = _to_role0_home(style, ball, passes, server)
     drib, drib_speed, length = _dribble_candidates(style, ball, goal, server)
     passer = torch.full_like(p, -1) if passer is None else passer
     back, back_speed = _wall_pass(style, ball, mates, passer, goal, server)
@@ -202,6 +207,24 @@ def _pass_candidates(
 ) -> _Passes:
     """Passes to ``mates`` (``[H, n_off, 2]``, moving at ``mates_vel``), led by their motion."""
     lead = mates + mates_vel * style_param(style, "pass_lead")[:, None, None] / server.player_decay
+    dist = vec_norm(lead - ball[:, None])
+    speed = kick_speed_for_arrival(dist, style_param(style, "pass_arrival")[:, None], server)
+    return _Passes(lead, dist, speed)
+
+
+def _to_role0_home(
+    style: torch.Tensor, ball: torch.Tensor, passes: _Passes, server: ServerParams
+) -> _Passes:
+    """``passes`` with the pass to role 0 (offense player 0) aimed at role 0's home position in
+    the holder's formation table where its style has the ``pass_to_home`` knob on (and a table:
+    the lane formula has no homes)."""
+    table = style_param(style, "formation_table")  # [H]
+    home = (style_param(style, "pass_to_home") > 0.5) & (table >= 0)  # [H]
+    if not bool(home.any()):
+        return passes
+    spot = home_positions(table.long()[:, None], ball, 1)[:, 0]  # [H, 2]
+    lead = passes.lead.clone()
+    lead[:, 0] = torch.where(home[:, None], spot, lead[:, 0])
     dist = vec_norm(lead - ball[:, None])
     speed = kick_speed_for_arrival(dist, style_param(style, "pass_arrival")[:, None], server)
     return _Passes(lead, dist, speed)

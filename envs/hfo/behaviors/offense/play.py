@@ -79,7 +79,7 @@ def style_offense(
         memory.target[:, :n_off],
         memory.speed[:, :n_off],
         memory.pass_to[:, :n_off],
-    ).decided(scripted, state, params, passer, server)
+    ).decided(scripted, state, params, passer, server, first_role)
     # 2. off the ball: receivers and the quickest attacker go for the ball, the others position
     plan, chasing = _off_ball(state, memory, params, icpt, server, kickable, receiver, first_role)
     # 2b. a pass decided but not yet kicked: its receiver goes to where it is aimed, at its
@@ -125,14 +125,16 @@ class _Intents:
         params: torch.Tensor,
         passer: torch.Tensor,
         server: ServerParams,
+        first_role: int = 0,
     ) -> _Intents:
         """These intents with the scripted holders' (``[B, n_off]`` bool) that had none decided
-        (``params`` ``[B, n_off, S]``; ``passer`` ``[B]``, who made the pass now in play)."""
+        (``params`` ``[B, n_off, S]``; ``passer`` ``[B]``, who made the pass now in play;
+        ``first_role``: the role offense player 0 plays)."""
         deciding = (scripted & (self.intent == Intent.NONE)).nonzero()
         if deciding.shape[0] == 0:
             return self
         b, p = deciding[:, 0], deciding[:, 1]
-        new = decide(b, p, state, params, server, passer[b])
+        new = decide(b, p, state, params, server, passer[b], first_role)
         fields = [t.clone() for t in (self.intent, self.target, self.speed, self.pass_to)]
         for full, value in zip(fields, new):
             full[b, p] = value

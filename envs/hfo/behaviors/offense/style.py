@@ -84,6 +84,7 @@ class OffenseStyle:
     parked_player: float = NOBODY  # offense index that stands at PARK_SPOT off the ball
     overflow_ahead: float = 0.0  # 1: a position beyond a touchline moves ahead, not onto it
     pass_only_to: float = NOBODY  # offense index that receives every pass (-1: anyone)
+    pass_to_home: float = 0.0  # 1: a pass to role 0 goes to role 0's home, not to the player
 
     def as_tensor(self, device="cpu") -> torch.Tensor:  # [S]
         return torch.tensor(dataclasses.astuple(self), dtype=torch.float32, device=device)
@@ -162,6 +163,11 @@ KNOBS: dict[str, str] = {
     "pass_only_to": (
         "offense index that every pass goes to: a holder passes to that player or not at all "
         "(role 0, the agent's place, makes the agent the team's hub; -1: anyone)"
+    ),
+    "pass_to_home": (
+        "1: a pass to role 0 (the agent's place) is aimed at role 0's home position in the "
+        "holder's formation table, into space, wherever role 0 is; a team without role 0 "
+        "(Down One) passes as usual"
     ),
 }
 
