@@ -17,6 +17,7 @@ import torch
 from tensordict import TensorDictBase
 
 from envs.hfo.actions import OFF_BALL_NAMES, ActionSet
+from envs.hfo.behaviors.offense.play import HIGH_ZONE_X
 from envs.hfo.features import feature_names
 
 __all__ = ["DESIGNED_RESPONSES", "DesignedResponse", "ResponseRule"]
@@ -29,7 +30,7 @@ COMING_SPEED = 0.4  # m/cycle
 CENTRE_BAND = 3.0  # m: a ball this near the centre line is on both sides
 BALL_DECAY = 0.94  # rcssserver's ball_decay: a ball at v stops v / (1 - decay) further on
 
-CHASES = ("always", "nearest", "never", "own_side")
+CHASES = ("always", "nearest", "never", "own_side", "high_zone", "deep_zone")
 ON_BALL = ("pass_first", "shoot_first", "give_and_go", "feed")
 PASS_TO = ("advanced", "open")
 DRIBBLES = ("short", "long")
@@ -41,8 +42,10 @@ class ResponseRule:
 
     chase: when the agent goes for a loose ball: ``always``; ``nearest`` (nearer to it than every
         teammate); ``never`` (only a ball within 2 m); ``own_side`` (on its side of the pitch,
-        or nearest). Whatever the rule, it goes for a moving ball that will stop nearer to it
-        than to any teammate (a pass to it), and leaves a ball a teammate has.
+        or nearest); ``high_zone`` / ``deep_zone`` (in the attacking zone, at least
+        ``HIGH_ZONE_X`` m up the pitch / short of it, or nearest). Whatever the rule, it goes
+        for a moving ball that will stop nearer to it than to any teammate (a pass to it), and
+        leaves a ball a teammate has.
     support: the off-ball move otherwise (a lower-case name of ``OFF_BALL_NAMES``), until the
         agent is ``hold_x`` m up the pitch or further; there it stays.
     on_ball: ``pass_first`` (pass when the pass is open, else shoot in range, else dribble);
@@ -176,8 +179,11 @@ class DesignedResponse:
             chase = nearest
         elif r.chase == "never":
             chase = my_dist < NEAR_BALL
-        else:  # own_side
+        elif r.chase == "own_side":
             chase = (me[:, 1] * pos[:, 1] > 0) | (pos[:, 1].abs() < CENTRE_BAND) | nearest
+        else:  # a zone
+            high = pos[:, 0] >= HIGH_ZONE_X
+            chase = (high if r.chase == "high_zone" else ~high) | nearest
         chase = (chase | coming) & ~held
         support = torch.full_like(my_dist, self.support, dtype=torch.long)
         stay = first + OFF_BALL_NAMES.index("STAY")

@@ -14,17 +14,22 @@ different seeds:
   with each variant type in the agent's place, and the variant's all-scripted and Down One
   rates. A variant's **free rule** is its best rule that no other type's designed response
   plays; its **margin** is that rule's rate minus the best of the six other types' designed
-  responses, as the best-response table measures margins. The largest of 58 noisy cells is
-  biased upwards, hence:
+  responses, as the best-response table measures margins. The largest of 58 noisy cells (90
+  with ``--zone-rules``, the family with the zone chase rules) is biased upwards, hence:
 * ``validate``: the free rule found by ``screen`` (read from its record), the type's own
   designed response and the six others, played again on another seed; the margins of the free
   rule and of the designed response, with a standard error.
 
-Each variant's record goes to ``runs/studies/type_levers/<mode>/<name>.json``; ``--check``
-compares it with its line of ``results.jsonl``, number for number::
+The variants named in one ``screen`` share one batch, and the seed draws other episodes for
+another batch: a screen record names its batch (``batch``). In Down One, offense player 0 plays
+role 1, so a ``pass_only_to = 0`` variant's Down One passes only to role 1 (``pass_to_home``
+does nothing there). Each variant's record goes to
+``runs/studies/type_levers/<mode>/<name>.json``; ``--check`` compares it with its line of
+``results.jsonl``, number for number (a screen with the same batch)::
 
-    python studies/type_levers/study.py screen tm_layoff_to_agent --episodes 400 --seed 41
-    python studies/type_levers/study.py validate tm_layoff_to_agent --episodes 2000 --seed 42
+    python studies/type_levers/study.py screen tm_home_support tm_home_all pm_home_support \
+        pm_home_all --episodes 400 --seed 41 --check
+    python studies/type_levers/study.py validate tm_home_support --episodes 2000 --seed 42
 
 A variant file::
 
@@ -51,8 +56,8 @@ from envs.hfo.behaviors import STYLES, TeamStyle, play_scripted
 from envs.hfo.behaviors.match import down_one_config
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
-from envs.hfo.responses import DESIGNED_RESPONSES
-from envs.hfo.tools.best_response import best_response_table, rule_family
+from envs.hfo.responses import CHASES, DESIGNED_RESPONSES
+from envs.hfo.tools.best_response import FAMILY_CHASES, best_response_table, rule_family
 from studies.variant_runner import with_role_fields
 
 HERE = Path(__file__).resolve().parent
@@ -121,12 +126,16 @@ def free_rule(col: dict[str, float], type_name: str) -> tuple[str, float, float]
     return free, col[free] - best_other, col[designed[type_name]] - best_other
 
 
-def screen(names: list[str], episodes: int, seed: int) -> list[dict[str, Any]]:
-    """One family table with every variant as a column: each variant's record."""
+def screen(
+    names: list[str], episodes: int, seed: int, chases: tuple[str, ...] = FAMILY_CHASES
+) -> list[dict[str, Any]]:
+    """One family table (the rules of ``chases``) with every variant as a column: each
+    variant's record."""
     variants = {n: Variant.load(n) for n in names}
     teams = {n: v.team() for n, v in variants.items()}
     start = time.time()
-    table = best_response_table(PRESET, episodes, types=teams, responses=rule_family(), seed=seed)
+    family = rule_family(chases)
+    table = best_response_table(PRESET, episodes, types=teams, responses=family, seed=seed)
     rates = _team_rates(teams, episodes, seed)
     seconds = round(time.time() - start)
     records = []
@@ -140,6 +149,8 @@ def screen(names: list[str], episodes: int, seed: int) -> list[dict[str, Any]]:
                 "episodes": episodes,
                 "seed": seed,
                 "seconds": seconds,
+                "batch": list(variants),  # the variants played together (the columns' draws)
+                "chases": list(chases),  # the family's chase rules: col is rule_family(chases)
                 "col": [round(x, 4) for x in col.values()],
                 "free_rule": free,
                 "free_margin": round(free_margin, 4),
@@ -151,17 +162,23 @@ def screen(names: list[str], episodes: int, seed: int) -> list[dict[str, Any]]:
     return records
 
 
+def screen_record(screened: Path, name: str) -> dict[str, Any]:
+    """The ``screen`` record of variant ``name`` in ``screened``; SystemExit if there is none."""
+    path = screened / f"{name}.json"
+    if not path.exists():
+        raise SystemExit(f"{path}: no screen record of {name!r}; run `screen {name}` first")
+    return json.loads(path.read_text())
+
+
 def validate(names: list[str], episodes: int, seed: int, screened: Path) -> list[dict[str, Any]]:
     """Each variant's free rule (from its ``screen`` record in ``screened``), its type's designed
     response and the other six, played again: the margins on this seed."""
-    family = rule_family()
+    family = rule_family(CHASES)  # every rule a screen may have found
+    screens = {name: screen_record(screened, name) for name in names}
     records = []
     for name in names:
         variant = Variant.load(name)
-        path = screened / f"{name}.json"
-        if not path.exists():
-            raise SystemExit(f"{path}: no screen record of {name!r}; run `screen {name}` first")
-        free = json.loads(path.read_text())["free_rule"]
+        free = screens[name]["free_rule"]
         rows = {"free": family[free], **{t: DESIGNED_RESPONSES[t] for t in DESIGNED_RESPONSES}}
         start = time.time()
         table = best_response_table(
@@ -180,6 +197,7 @@ def validate(names: list[str], episodes: int, seed: int, screened: Path) -> list
                 "seed": seed,
                 "seconds": round(time.time() - start),
                 "free_rule": free,
+                "screened": {k: screens[name].get(k) for k in ("seed", "episodes", "chases")},
                 "rates": {r: round(x, 4) for r, x in rate.items()},
                 "free_margin": round(rate["free"] - best_other, 4),
                 "own_margin": round(rate[variant.type] - best_other, 4),
@@ -202,13 +220,16 @@ def summary(record: dict[str, Any]) -> str:
 
 def differences(mode: str, record: dict[str, Any]) -> list[str]:
     """Where ``record`` differs from its recorded line (empty: identical numbers)."""
-    key = (mode, record["variant"], record["episodes"], record["seed"])
+
+    def key(r: dict[str, Any]) -> tuple:  # a screen's family and batch are what it played
+        return (r["mode"], r["variant"], r["episodes"], r["seed"], r.get("chases"), r.get("batch"))
+
     for line in RECORDED.read_text().splitlines() if RECORDED.exists() else []:
         old = json.loads(line)
-        if (old["mode"], old["variant"], old["episodes"], old["seed"]) == key:
+        if key(old) == key({"mode": mode, **record}):
             fields = [k for k in old if k not in ("mode", "seconds")]
             return [f"{k}: {old[k]} != {record.get(k)}" for k in fields if old[k] != record.get(k)]
-    return [f"no recorded line for {key}"]
+    return [f"no recorded line for {key({'mode': mode, **record})}"]
 
 
 def main() -> None:
@@ -220,18 +241,31 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=41)
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--check", action="store_true", help="compare with results.jsonl")
+    parser.add_argument(
+        "--zone-rules", action="store_true", help="screen: the family with the zone chase rules"
+    )
     args = parser.parse_args()
+    if args.all and args.variants:
+        parser.error("name variants or give --all, not both")
+    if args.zone_rules and args.mode != "screen":
+        parser.error("--zone-rules is screen's: validate plays the rule its screen found")
+    if args.episodes < 1:
+        parser.error(f"--episodes must be at least 1, got {args.episodes}")
     names = sorted(p.stem for p in VARIANTS.glob("*.toml")) if args.all else args.variants
     if not names:
         parser.error("name variants or give --all")
     try:
         for name in names:
             Variant.load(name)
-    except ConfigError as error:
-        sys.exit(str(error))
+    except (ConfigError, TypeError) as error:
+        sys.exit(f"bad variant: {error}")
+    if args.mode == "validate":
+        for name in names:
+            screen_record(args.out / "screen", name)
     torch.set_num_threads(1)
     if args.mode == "screen":
-        records = screen(names, args.episodes, args.seed)
+        chases = tuple(CHASES) if args.zone_rules else FAMILY_CHASES
+        records = screen(names, args.episodes, args.seed, chases)
     else:
         records = validate(names, args.episodes, args.seed, args.out / "screen")
     out = args.out / args.mode

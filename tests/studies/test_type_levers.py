@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from envs.hfo.responses import DESIGNED_RESPONSES
+from envs.hfo.responses import CHASES, DESIGNED_RESPONSES
 from envs.hfo.tools.best_response import rule_family
 
 ROOT = Path(__file__).parents[2]
@@ -63,19 +63,49 @@ def test_screen_then_validate_write_their_records(tmp_path, run_study):
     record = json.loads((tmp_path / "screen" / "tm_layoff_to_agent.json").read_text())
     assert record["mode"] == "screen" and len(record["col"]) == len(rule_family())
     assert record["free_rule"] in rule_family() and "free rule" in done.stdout
+    assert record["batch"] == ["tm_layoff_to_agent"]
     done = run_study("type_levers", "validate", *args)
     assert done.returncode == 0, done.stderr
-    record = json.loads((tmp_path / "validate" / "tm_layoff_to_agent.json").read_text())
-    assert set(record["rates"]) == {"free", *DESIGNED_RESPONSES}
+    checked = json.loads((tmp_path / "validate" / "tm_layoff_to_agent.json").read_text())
+    assert set(checked["rates"]) == {"free", *DESIGNED_RESPONSES}
+    assert checked["free_rule"] == record["free_rule"]  # the rule its screen found
+    assert checked["screened"] == {"seed": 5, "episodes": 2, "chases": record["chases"]}
 
 
-def test_validate_without_a_screen_record_and_an_unknown_variant_say_so(tmp_path, run_study):
-    done = run_study(
-        "type_levers", "validate", "tm_base", "--episodes", "2", "--out", str(tmp_path)
-    )
-    assert done.returncode != 0 and "run `screen tm_base` first" in done.stderr
-    done = run_study("type_levers", "screen", "no_such_variant", "--out", str(tmp_path))
-    assert done.returncode != 0 and "no variant 'no_such_variant'" in done.stderr
+def test_the_zone_rules_screen_the_96_rule_family(tmp_path, run_study):
+    args = ("tm_support_high_zone", "--zone-rules", "--episodes", "1", "--out", str(tmp_path))
+    done = run_study("type_levers", "screen", *args)
+    assert done.returncode == 0, done.stderr
+    record = json.loads((tmp_path / "screen" / "tm_support_high_zone.json").read_text())
+    assert len(record["col"]) == len(rule_family(CHASES)) == 96
+    assert record["chases"] == list(CHASES)
+
+
+def test_bad_requests_say_what_is_wrong_before_anything_is_played(tmp_path, run_study):
+    out = ("--out", str(tmp_path))
+    for args, message in (
+        (("validate", "tm_base", "--episodes", "2"), "run `screen tm_base` first"),
+        (("validate", "tm_base", "--zone-rules"), "--zone-rules is screen's"),
+        (("screen", "tm_base", "--episodes", "0"), "--episodes must be at least 1"),
+        (("screen", "tm_base", "--all"), "not both"),
+        (("screen", "no_such_variant"), "no variant 'no_such_variant'"),
+    ):
+        done = run_study("type_levers", *args, *out)
+        assert done.returncode != 0 and message in done.stderr, (args, done.stderr)
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_role_fields_name_a_bad_role_or_field():
+    from envs.hfo.behaviors import STYLES
+    from envs.hfo.config_util import ConfigError
+    from studies.variant_runner import with_role_fields
+
+    team = with_role_fields(STYLES["striker"], {"2": {"chase": 1.0}}, 4, "v.toml")
+    assert team.role(2).chase == 1.0 and team.role(3) == STYLES["striker"].role(3)
+    with pytest.raises(ConfigError, match=r"v.toml.*roles \['4'\]"):
+        with_role_fields(STYLES["striker"], {"4": {"chase": 1.0}}, 4, "v.toml")
+    with pytest.raises(ConfigError, match="no_such_field"):
+        with_role_fields(STYLES["striker"], {"1": {"no_such_field": 1.0}}, 4, "v.toml")
 
 
 def test_the_recorded_lines_cover_every_variant():
@@ -83,4 +113,13 @@ def test_the_recorded_lines_cover_every_variant():
         json.loads(line) for line in (STUDY.parent / "results.jsonl").read_text().splitlines()
     ]
     variants = {p.stem for p in (STUDY.parent / "variants").glob("*.toml")}
-    assert {r["variant"] for r in recorded if r["mode"] == "screen"} == variants
+    screens = [r for r in recorded if r["mode"] == "screen"]
+    assert {r["variant"] for r in screens} == variants
+    assert all(r["variant"] in r["batch"] and set(r["batch"]) <= variants for r in screens)
+    for checked in (r for r in recorded if r["mode"] == "validate"):  # each from its screen
+        (screen,) = [
+            r
+            for r in screens
+            if r["variant"] == checked["variant"] and r["chases"] == checked["screened"]["chases"]
+        ]
+        assert screen["free_rule"] == checked["free_rule"]

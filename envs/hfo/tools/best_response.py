@@ -43,6 +43,7 @@ from envs.hfo.responses import (
 from envs.hfo.state import Status
 
 __all__ = [
+    "FAMILY_CHASES",
     "BestResponseTable",
     "best_response_table",
     "named_rules",
@@ -217,12 +218,18 @@ def role_swap_table(
     )
 
 
-def rule_family() -> dict[str, ResponseRule]:
-    """The 64 rules designed responses are chosen from: every chase rule x four support moves x
-    every on-ball rule (``give_and_go`` with a 12 m pass reach), shooting within 24 m."""
+#: The family's chase rules: the four of the searches that chose the zoo (the zone rules came
+#: later; ``rule_family(CHASES)`` adds them).
+FAMILY_CHASES = CHASES[:4]
+
+
+def rule_family(chases: Sequence[str] = FAMILY_CHASES) -> dict[str, ResponseRule]:
+    """The 64 rules designed responses are chosen from: every chase rule of ``chases`` x four
+    support moves x every on-ball rule (``give_and_go`` with a 12 m pass reach), shooting within
+    24 m (with all of ``CHASES``, the zone rules too: 96)."""
     rules = {}
     for chase, support, on_ball in itertools.product(
-        CHASES, ("stay", "to_goal", "to_teammate", "from_teammate"), ON_BALL
+        chases, ("stay", "to_goal", "to_teammate", "from_teammate"), ON_BALL
     ):
         reach = 12.0 if on_ball == "give_and_go" else 40.0
         rule = ResponseRule(chase=chase, support=support, on_ball=on_ball, pass_reach=reach)

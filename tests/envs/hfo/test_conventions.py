@@ -18,8 +18,9 @@ from envs.hfo.behaviors.offense.formations import (
     register_formation,
 )
 from envs.hfo.behaviors.offense.holder import RETURN_LEAD, decide
-from envs.hfo.behaviors.offense.play import loose_ball_chasers
+from envs.hfo.behaviors.offense.play import HIGH_ZONE_X, loose_ball_chasers
 from envs.hfo.behaviors.offense.positions import positions
+from envs.hfo.behaviors.offense.style import CHASE_RULES
 from envs.hfo.params import HFOConfig
 from envs.hfo.physics import vec_norm
 from envs.hfo.responses import DESIGNED_RESPONSES, DesignedResponse, ResponseRule
@@ -82,6 +83,25 @@ def test_a_ball_side_chaser_chases_only_on_its_own_side():
     assert _chasers(right, "sharpshooter") == [True, False]
     left = _limited(ball=(30.0, 12.0), agent=(20.0, -25.0), mate=(31.0, 10.0))
     assert _chasers(left, "sharpshooter") == [False, True]
+
+
+def test_a_zone_chaser_chases_only_in_its_zone():
+    # the teammate is quickest to both balls; role 0 plays the quickest rule
+    high_mate = OffenseStyle(chase=float(CHASE_RULES.index("high_zone")))
+    deep_mate = OffenseStyle(chase=float(CHASE_RULES.index("deep_zone")))
+    high = _limited(ball=(HIGH_ZONE_X + 4.0, 5.0), agent=(20.0, -20.0), mate=(HIGH_ZONE_X, 6.0))
+    deep = _limited(ball=(HIGH_ZONE_X - 10.0, 5.0), agent=(10.0, -20.0), mate=(25.0, 6.0))
+    for state, goes_high in ((high, True), (deep, False)):
+        assert _chasers(state, TeamStyle((OffenseStyle(), high_mate))) == [
+            not goes_high,
+            goes_high,
+        ]
+        assert _chasers(state, TeamStyle((OffenseStyle(), deep_mate))) == [goes_high, not goes_high]
+
+
+def test_sampled_teams_draw_only_the_first_four_chase_rules():
+    teams = sample_teams(200, torch.Generator().manual_seed(9))
+    assert {r.chase for t in teams for r in t.roles} == {0.0, 1.0, 2.0, 3.0}
 
 
 def test_a_lone_attacker_chases_whatever_its_rule():
@@ -205,3 +225,11 @@ def test_designed_responses_chase_by_their_rule():
     # a ball the teammate holds is nobody's to chase
     held = _td(raw, False, [28.5, 2.0, 0.0, 0.0], [28.0, 2.0, 0.0])
     assert int(always(held)["action"][0]) == stay
+    # the zone rules: the ball is short of the attacking zone, and the teammate nearer it
+    high = DesignedResponse(ResponseRule(chase="high_zone", support="stay"), "paper", 1)
+    deep = DesignedResponse(ResponseRule(chase="deep_zone", support="stay"), "paper", 1)
+    assert int(high(td.clone())["action"][0]) == stay
+    assert int(deep(td.clone())["action"][0]) == to_ball
+    up = _td(raw, False, [HIGH_ZONE_X + 2.0, 0.0, 0.0, 0.0], [HIGH_ZONE_X, 2.0, 0.0])
+    assert int(high(up.clone())["action"][0]) == to_ball
+    assert int(deep(up.clone())["action"][0]) == stay

@@ -88,11 +88,12 @@ def test_pass_to_home_aims_passes_to_player_0_at_role_0s_home(world):
     assert int(passes.sum()) > 10
     home = home_positions(torch.full((B, 1), int(table)), state.ball_pos, 1)[:, 0]  # [B, 2]
     torch.testing.assert_close(target[passes], home[passes])
-    player0 = state.player_pos[:, 0]
-    assert float(vec_norm(target[passes] - player0[passes]).amin()) > 0.0  # not at the player
     # without role 0 (Down One: offense player 0 plays role 1) it passes as the style does
     down = decide(b, p, state, params, config.server, first_role=1)
     plain = decide(b, p, state, style.as_tensor()[None].expand(B, -1), config.server)
+    both = passes & (plain[0] == Intent.PASS) & (plain[3] == 0)  # the style aims at the player
+    assert int(both.sum()) > 10
+    assert float(vec_norm(target[both] - plain[1][both]).median()) > 5.0  # into space
     assert all(torch.equal(x, y) for x, y in zip(down, plain))
     # the lane formula has no homes: the knob does nothing there
     lanes = dataclasses.replace(knob, formation_table=-1.0)

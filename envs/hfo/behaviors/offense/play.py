@@ -27,7 +27,7 @@ from envs.hfo.physics import vec_norm
 from envs.hfo.skills import AgentPlan, Intercept, Plan, kick_to
 from envs.hfo.state import WorldState
 
-__all__ = ["loose_ball_chasers", "style_offense"]
+__all__ = ["HIGH_ZONE_X", "loose_ball_chasers", "style_offense"]
 
 
 CHASE_TOLERANCE = 0.3  # m, how near a chaser (or an awaiting receiver) goes to its point
@@ -35,7 +35,11 @@ POSITION_TOLERANCE = 1.5  # m, ... and an attacker to its position
 CHASE_POWER = 100.0  # dash power of a chaser
 WAIT_CYCLES = 3  # a receiver that waits (come_to_ball 0) still meets a ball this near
 CENTRE_BAND = 3.0  # m: a ball this near the centre line is on both sides (``ball_side``)
-CHASE_QUICKEST, CHASE_NEVER, CHASE_ALWAYS, CHASE_BALL_SIDE = range(len(CHASE_RULES))
+HIGH_ZONE_X = 36.0  # m: from here to the goal line is the attacking zone (the penalty area's
+# front edge, 16.5 m out), of the ``high_zone`` and ``deep_zone`` chase rules
+CHASE_QUICKEST, CHASE_NEVER, CHASE_ALWAYS, CHASE_BALL_SIDE, CHASE_HIGH, CHASE_DEEP = range(
+    len(CHASE_RULES)
+)
 
 
 def style_offense(
@@ -175,10 +179,12 @@ def loose_ball_chasers(
     """``[B, n_off]`` bool: who goes for a loose ball by the ``chase`` conventions (``params``
     ``[B, n_off, S]``; ``cycles`` ``[B, n_off]`` each attacker's cycles to reach it).
 
-    ``always`` players go; of the ``quickest`` players and the ``ball_side`` players on the
-    ball's side (its y's sign, or within :data:`CENTRE_BAND` of the centre line), the quickest
-    goes; ``never`` players wait for a pass. A lone attacker chases whatever its rule (the rules
-    share out work among teammates; alone there is none to share).
+    ``always`` players go; of the ``quickest`` players, the ``ball_side`` players on the
+    ball's side (its y's sign, or within :data:`CENTRE_BAND` of the centre line) and the
+    ``high_zone`` (``deep_zone``) players while the ball is at least (less than)
+    :data:`HIGH_ZONE_X` up the pitch, the quickest goes; ``never`` players wait for a pass. A
+    lone attacker chases whatever its rule (the rules share out work among teammates; alone
+    there is none to share).
     """
     lanes = _lanes(state)
     rule = style_param(params, "chase").round().long()  # [B, n_off]
@@ -187,6 +193,8 @@ def loose_ball_chasers(
     ball_y = state.ball_pos[:, 1:2]
     mine = (state.player_pos[:, : state.num_offense, 1] * ball_y > 0) | (ball_y.abs() < CENTRE_BAND)
     candidate = (rule == CHASE_QUICKEST) | ((rule == CHASE_BALL_SIDE) & mine)
+    zone = torch.where(state.ball_pos[:, :1] >= HIGH_ZONE_X, CHASE_HIGH, CHASE_DEEP)  # [B, 1]
+    candidate |= rule == zone  # the zone rule of where the ball is
     candidate &= lanes != style_param(params, "unchasing_player")  # a knob
     quick = torch.where(candidate, cycles, math.inf)
     quickest = quick.argmin(dim=1, keepdim=True)  # [B, 1]

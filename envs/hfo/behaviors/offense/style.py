@@ -120,8 +120,14 @@ BINARY = ("forward_only", "run_behind", "come_to_ball")
 #: Who goes for a loose ball (the ``chase`` convention), by index: ``quickest`` -- the player
 #: quickest to it among those whose rule lets them (agent2d); ``never`` -- only a pass to it (a
 #: striker who stays high); ``always`` -- every loose ball (a presser); ``ball_side`` -- a
-#: candidate like ``quickest`` only while the ball is on its side of the pitch.
-CHASE_RULES = ("quickest", "never", "always", "ball_side")
+#: candidate like ``quickest`` only while the ball is on its side of the pitch; ``high_zone``
+#: and ``deep_zone`` -- a candidate only while the ball is in the attacking zone (x at least
+#: ``play.HIGH_ZONE_X``, the penalty area's front edge) or short of it: players that leave the
+#: other zone's loose balls to the rest of the team.
+CHASE_RULES = ("quickest", "never", "always", "ball_side", "high_zone", "deep_zone")
+#: :func:`sample_teams` draws the chase rule from the first four (the zone rules came later; a
+#: generator draws the teams it drew before them).
+SAMPLED_CHASE_RULES = 4
 
 #: The values :func:`sample_teams` draws ``pass_reach`` from (m; 0: no limit).
 PASS_REACHES = (0.0, 10.0, 20.0)
@@ -206,7 +212,7 @@ def sample_teams(count: int, generator: torch.Generator) -> list[TeamStyle]:
     from envs.hfo.behaviors.offense.formations import FORMATION_NAMES
 
     choices = {
-        "chase": len(CHASE_RULES),
+        "chase": SAMPLED_CHASE_RULES,
         "return_pass": 2,
         "formation_table": len(FORMATION_NAMES) + 1,
         "pass_reach": len(PASS_REACHES),

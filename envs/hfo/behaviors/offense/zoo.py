@@ -80,7 +80,9 @@ from envs.hfo.behaviors.offense.style import CHASE_RULES, OffenseStyle, TeamStyl
 
 __all__ = ["CANDIDATES", "STYLES", "SUPPORTS"]
 
-QUICKEST, NEVER, ALWAYS, BALL_SIDE = (float(CHASE_RULES.index(r)) for r in CHASE_RULES)
+QUICKEST, NEVER, ALWAYS, BALL_SIDE = (
+    float(CHASE_RULES.index(r)) for r in ("quickest", "never", "always", "ball_side")
+)
 
 
 def _team(lead: OffenseStyle, mates: OffenseStyle, support: OffenseStyle | None = None):
