@@ -103,6 +103,22 @@ def test_pass_to_home_aims_passes_to_player_0_at_role_0s_home(world):
     assert all(torch.equal(x, y) for x, y in zip(got, want))
 
 
+def test_pass_to_home_plays_through_the_team_only_where_role_0_plays():
+    # the whole match: the knob reaches the holders of a team with role 0, not of Down One
+    config = HFOConfig.preset("full")
+    table = formation_index("come_short")
+    base = dataclasses.replace(STYLES["possession"], formation_table=table)
+    knob = dataclasses.replace(base, pass_to_home=1.0)
+    down = dataclasses.replace(config, num_offense=3)
+
+    def final(cfg, style, first_role):
+        played = play_scripted(cfg, [style], None, 64, seed=3, first_role=first_role)
+        return played.state.ball_pos
+
+    assert not torch.equal(final(config, knob, 0), final(config, base, 0))
+    assert torch.equal(final(down, knob, 1), final(down, base, 1))
+
+
 def test_pass_gain_min_keeps_only_passes_that_gain_ground(world):
     # it bars the passes a holder chooses; a pressed holder's least risky way out is any pass
     config, state, b, p = world
