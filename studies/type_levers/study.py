@@ -52,8 +52,8 @@ from typing import Any
 
 import torch
 
-from envs.hfo.behaviors import STYLES, TeamStyle, play_scripted
-from envs.hfo.behaviors.match import down_one_config
+from envs.hfo.behaviors import STYLES, TeamStyle
+from envs.hfo.behaviors.match import goal_rates_with_down_one
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.responses import CHASES, DESIGNED_RESPONSES
@@ -103,16 +103,8 @@ def _family_names() -> dict[str, str]:
 def _team_rates(teams: dict[str, TeamStyle], episodes: int, seed: int) -> dict[str, list]:
     """Each team's all-scripted goal rate and its Down One's (the team without role 0)."""
     config = HFOConfig.preset(PRESET)
-    rates: dict[str, list] = {}
-    for key, cfg, first in (("scripted", config, 0), ("down_one", down_one_config(config), 1)):
-        played = play_scripted(
-            cfg, list(teams.values()), None, episodes * len(teams), seed=seed, first_role=first
-        )
-        scored = played.scored.float()
-        rates[key] = [
-            round(float(scored[played.type_idx == i].mean()), 4) for i in range(len(teams))
-        ]
-    return rates
+    rates = goal_rates_with_down_one(config, list(teams.values()), episodes, seed)
+    return {key: [round(x, 4) for x in values] for key, values in rates.items()}
 
 
 def free_rule(col: dict[str, float], type_name: str) -> tuple[str, float, float]:

@@ -21,7 +21,14 @@ from envs.hfo.params import HFOConfig
 from envs.hfo.simulator import HFOSimulator
 from envs.hfo.state import Status, WorldState
 
-__all__ = ["CycleObserver", "PlayedEpisodes", "ScriptedMatch", "down_one_config", "play_scripted"]
+__all__ = [
+    "CycleObserver",
+    "PlayedEpisodes",
+    "ScriptedMatch",
+    "down_one_config",
+    "goal_rates_with_down_one",
+    "play_scripted",
+]
 
 #: ``observer(before, before_memory, after, after_memory)``, called after every cycle with the
 #: state and team memory before and after it (all ``[B]``).
@@ -160,3 +167,18 @@ def play_scripted(
         if observer is not None:
             observer(before, before_memory, match.state, match.memory)
     return PlayedEpisodes(match.state, match.memory, match.type_idx)
+
+
+def goal_rates_with_down_one(
+    config: HFOConfig, teammates: Sequence[TeammateSpec], episodes: int, seed: int = 0
+) -> dict[str, list[float]]:
+    """Each type's all-scripted goal rate (``"scripted"``) and its Down One's (``"down_one"``,
+    the team without role 0), ``episodes`` each, every type in one batch."""
+    rates = {}
+    for key, cfg, first in (("scripted", config, 0), ("down_one", down_one_config(config), 1)):
+        played = play_scripted(
+            cfg, teammates, None, episodes * len(teammates), seed=seed, first_role=first
+        )
+        goal = played.scored.float()
+        rates[key] = [float(goal[played.type_idx == i].mean()) for i in range(len(teammates))]
+    return rates

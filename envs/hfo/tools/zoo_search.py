@@ -215,13 +215,11 @@ def play_supports(
     of the all-scripted team (``scripted``) and of the team without role 0 (``down_one``),
     ``episodes`` each. ``pool`` maps a support's name to its style, or a type to its own
     names: ``{type: {name: style}}``."""
-    from envs.hfo.behaviors.match import down_one_config, play_scripted
+    from envs.hfo.behaviors.match import goal_rates_with_down_one
     from envs.hfo.params import HFOConfig
     from envs.hfo.responses import DESIGNED_RESPONSES
-    from envs.hfo.state import Status
 
     config = HFOConfig.preset(preset)
-    down = down_one_config(config)
     per_type = {t: pool[t] if isinstance(pool.get(t), Mapping) else pool for t in types}
     styles = {(t, s): style for t in types for s, style in per_type[t].items()}
     pairs = list(styles)
@@ -235,13 +233,7 @@ def play_supports(
                 register_teammate(name, supported(t, styles[(t, s)]))
             names.append(name)
         table = best_response_table(preset, episodes, types=names, responses=responses, seed=seed)
-        rates = {}
-        for key, cfg, first in (("scripted", config, 0), ("down_one", down, 1)):
-            played = play_scripted(
-                cfg, names, None, episodes * len(names), seed=seed, first_role=first
-            )
-            goal = (played.status == Status.GOAL).float()
-            rates[key] = [float(goal[played.type_idx == i].mean()) for i in range(len(names))]
+        rates = goal_rates_with_down_one(config, names, episodes, seed)
         for i, (t, s) in enumerate(pairs[start : start + batch]):
             records.append(
                 {
