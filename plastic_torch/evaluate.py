@@ -62,10 +62,17 @@ def library_actor(library: PolicyLibrary) -> Act:
     def act(choice: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
         obs, mask = td.get("observation"), td.get("action_mask")  # on the env's device
         q = torch.zeros(mask.shape, device=mask.device)
+        encoded = {}  # encoding key -> every row's encoding, shared by entries that encode alike
         for entry in choice.unique().tolist():
             rows = (choice == entry).nonzero().squeeze(1).to(mask.device)
             module = library.combined.q if entry == COMBINED else library[library.names[entry]].q
-            q[rows] = module.q_values(obs[rows])
+            key = module.encoding_key()
+            if key is None:
+                q[rows] = module.q_values(obs[rows])
+                continue
+            if key not in encoded:
+                encoded[key] = module.encode(obs)
+            q[rows] = module.q_values_encoded(encoded[key][rows])
         return masked_max(q, mask)[1]
 
     return act

@@ -32,6 +32,7 @@ import torch
 from torch import Tensor, nn
 
 from plastic_torch import __version__
+from plastic_torch.model_bank import ModelBank
 from plastic_torch.q_function import QFunction
 from plastic_torch.teammate_model import NearestNeighborModel, TeammateModelConfig
 
@@ -130,6 +131,7 @@ class PolicyLibrary:
     ) -> None:
         self.meta = meta
         self.entries: dict[str, LibraryEntry] = {}
+        self._bank: ModelBank | None = None  # the entries' teammate models searched together
         for entry in entries:
             self.add(entry)
         if combined is not None:
@@ -192,7 +194,12 @@ class PolicyLibrary:
         missing = [e.name for e in self._values() if e.model is None]
         if missing:
             raise ValueError(f"entries {missing} have no teammate model, so no likelihood")
-        return torch.stack([e.model.likelihood(s, x, x_next) for e in self._values()])
+        models = [e.model for e in self._values()]
+        if not ModelBank.supports(models):
+            return torch.stack([m.likelihood(s, x, x_next) for m in models])
+        if self._bank is None or not self._bank.holds(models):
+            self._bank = ModelBank(models)  # rebuilt when an entry or a store changes
+        return self._bank.likelihood(s, x, x_next)
 
     def check_compatible(
         self, feature_set: str, num_features: int, num_actions: int, num_teammates: int

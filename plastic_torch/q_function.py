@@ -129,6 +129,11 @@ class QFunction(nn.Module):
         """Q values [B, A] of encoded states."""
         raise NotImplementedError
 
+    def encoding_key(self) -> tuple | None:
+        """Q functions with equal keys (not None) encode every input alike, so one
+        :meth:`encode` serves them all (the library's actor shares it); None: not shared."""
+        return None
+
     def fit_step_encoded(self, phi: Tensor, actions: Tensor, targets: Tensor, lr: float) -> Tensor:
         """One training step towards Q(s, a) = target; returns the batch MSE before it (0-dim)."""
         raise NotImplementedError
@@ -302,6 +307,10 @@ class TileCodedQ(QFunction):
     def encode(self, x: Tensor) -> Tensor:
         """Active tile rows [B, n_active], int32 (half the memory of int64 when cached)."""
         return self.coder(x).to(torch.int32)
+
+    def encoding_key(self) -> tuple:
+        """The tile coder is a function of its config and the feature width alone."""
+        return ("tiles", self.num_features, repr(asdict(self.coder.config)))
 
     def q_values_encoded(self, phi: Tensor) -> Tensor:
         """Q [B, A] from active tile rows phi [B, n_active]."""

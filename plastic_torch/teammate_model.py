@@ -32,6 +32,8 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import Tensor, nn
 
+from plastic_torch.matmul_search import GROUP, augmented_stores, nearest_rows
+
 DISTANCE_SIGMA = 4.0  # metres, the paper's noise model for distance differences
 ANGLE_SIGMA = 40.0  # degrees, the paper's noise model for orientation differences
 PREDICTIONS = ("next_state", "displacement")
@@ -40,13 +42,8 @@ CDIST_MODES = (
     "use_mm_for_euclid_dist_if_necessary",
     "use_mm_for_euclid_dist",
 )
-#: ``use_mm_for_euclid_dist`` scores blocks of stored rows: at least 2,048 rows, and up to
-#: 2**19 scores (2 MB, in cache) per block; 500 queries against 50,000 rows: 2.6x faster than
-#: one ``cdist`` in the same mode (docs/performance.md)
-MATMUL_BLOCK = 2048
-MATMUL_SCORES = 2**19
 #: columns per group in :func:`row_min`
-MIN_GROUP = 128
+MIN_GROUP = GROUP
 
 
 @dataclass
@@ -149,6 +146,17 @@ def wrap_angles(x: Tensor, is_angle: Tensor) -> Tensor:
     return torch.where(is_angle, wrap_degrees(x), x)
 
 
+def same_store(a: tuple | None, b: tuple) -> bool:
+    """Do two :meth:`NearestNeighborModel.store_key` keys (or tuples of their pairs) name the
+    same buffers at the same versions? A key holds its buffers, so while it is kept their
+    identities cannot pass to other tensors."""
+    return (
+        a is not None
+        and len(a) == len(b)
+        and all(x is y and u == v for (x, u), (y, v) in zip(a, b, strict=True))
+    )
+
+
 def component_difference(a: Tensor, b: Tensor, is_angle: Tensor) -> Tensor:
     """a - b [..., K], with the orientation components (is_angle [K]) wrapped to [-180, 180)."""
     return wrap_angles(a - b, is_angle)
@@ -200,8 +208,8 @@ class NearestNeighborModel(nn.Module):
         self.register_buffer("states", torch.zeros(0, state_dim))  # [M, D]
         self.register_buffer("before", torch.zeros(0, k))  # [M, K]
         self.register_buffer("after", torch.zeros(0, k))  # [M, K]
-        self._norms: Tensor | None = None  # |y|^2 of the store, for the matmul search
-        self._norms_key: tuple | None = None  # the store it was computed from
+        self._augmented: Tensor | None = None  # [1, Mp, D + 1] the store for the matmul search
+        self._augmented_key: tuple | None = None  # the store it was built from
 
     @property
     def state_dim(self) -> int:
@@ -275,7 +283,8 @@ class NearestNeighborModel(nn.Module):
         self.after = after.to(device, torch.float32).contiguous()
         return self
 
-    def _check_query(self, s: Tensor, *teammates: Tensor) -> None:
+    def check_query(self, s: Tensor, *teammates: Tensor) -> None:
+        """ValueError naming a query or teammate state of the wrong shape, or not finite."""
         if len(self) == 0:
             raise ValueError("the teammate model stores no transitions; call fit() first")
         if s.dim() != 2 or s.shape[1] != self.state_dim:
@@ -302,7 +311,7 @@ class NearestNeighborModel(nn.Module):
             index [B] (int64 rows of the store; the lowest index among exact ties) and
             Euclidean distance [B].
         """
-        self._check_query(s)
+        self.check_query(s)
         s = s.to(self.states.device, self.states.dtype)
         if self.config.compute_mode == "use_mm_for_euclid_dist":
             return self._nearest_by_matmul(s)
@@ -330,29 +339,25 @@ class NearestNeighborModel(nn.Module):
         return best, best_idx
 
     def _nearest_by_matmul(self, s: Tensor) -> tuple[Tensor, Tensor]:
-        """``nearest`` by ``|y|^2 - 2 s.y`` (|s - y|^2 less the query's own |s|^2, which does
-        not change the argmin): one matmul and one min per block of stored rows, blocks small
-        enough to stay in cache, then the exact distance to the chosen row. Float rounding of
-        the matmul can swap two rows whose distances differ by about 1e-6 of |y|^2."""
-        norms = self._store_norms()  # [M]
-        rows = max(MATMUL_BLOCK, MATMUL_SCORES // max(1, s.shape[0]))  # stored rows per block
-        step = min(self.config.chunk_size, rows)
-        _, best_idx = self._blockwise_min(
-            s.shape[0],
-            step,
-            lambda start, block: torch.addmm(
-                norms[None, start : start + block.shape[0]], s, block.T, alpha=-2
-            ),  # [B, C]
-        )
+        """``nearest`` by blocked products with the store augmented by its norms
+        (:mod:`plastic_torch.matmul_search`, blocks of at most ``chunk_size`` rows in whole
+        groups of 128), then the exact distance to the chosen row."""
+        best_idx = nearest_rows(self.augmented_store(), s, self.config.chunk_size)[0]
         return best_idx, (s - self.states[best_idx]).norm(dim=1)
 
-    def _store_norms(self) -> Tensor:
-        """|y|^2 [M] of the stored states, recomputed whenever the store changes."""
-        key = (self.states.data_ptr(), self.states._version, self.states.shape, self.states.device)
-        if self._norms_key != key:
-            self._norms = self.states.square().sum(dim=1)
-            self._norms_key = key
-        return self._norms
+    def store_key(self) -> tuple:
+        """The model's buffers with their versions: another after a refit, a load (in place)
+        or a move to another device. Compare keys with :func:`same_store`."""
+        buffers = (self.states, self.before, self.after, self.sigma, self.is_angle)
+        return tuple((t, t._version) for t in buffers)
+
+    def augmented_store(self) -> Tensor:
+        """``[1, Mp, D + 1]`` the store for the matmul search, rebuilt whenever it changes."""
+        key = self.store_key()
+        if not same_store(self._augmented_key, key):
+            self._augmented = augmented_stores([self.states])
+            self._augmented_key = key
+        return self._augmented
 
     @torch.no_grad()
     def nearest_k(self, s: Tensor, k: int) -> tuple[Tensor, Tensor]:
@@ -369,7 +374,7 @@ class NearestNeighborModel(nn.Module):
         if k == 1:
             index, dist = self.nearest(s)
             return index[:, None], dist[:, None]
-        self._check_query(s)
+        self.check_query(s)
         if not 1 <= k <= len(self):
             raise ValueError(f"neighbors = {k}: the model stores {len(self)} transitions")
         s = s.to(self.states.device, self.states.dtype)
@@ -409,7 +414,7 @@ class NearestNeighborModel(nn.Module):
             s: query states [B, D].
             x: the teammates' current states [B, K].
         """
-        self._check_query(s, x)
+        self.check_query(s, x)
         index, _ = self.nearest_k(s, self.config.neighbors)  # [B, k]
         if self.config.prediction == "next_state":
             return wrap_angles(self._mean(self.after[index]), self.is_angle)
@@ -420,7 +425,7 @@ class NearestNeighborModel(nn.Module):
     @torch.no_grad()
     def log_likelihood(self, s: Tensor, x: Tensor, x_next: Tensor) -> Tensor:
         """log P [B] of the observed teammates' next state (see :meth:`likelihood`)."""
-        self._check_query(s, x, x_next)
+        self.check_query(s, x, x_next)
         x_hat = self.predict(s, x)  # [B, K]
         err = component_difference(x_next.to(x_hat.device, torch.float32), x_hat, self.is_angle)
         return gaussian_log_score(err, self.sigma)

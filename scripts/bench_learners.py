@@ -6,6 +6,8 @@
   with int64 indices (``INT32_INDEX_LIMIT = 0``), as it ran before int32 became the default.
 - ``nearest``: the teammate models' nearest stored state, one ``torch.cdist`` in
   ``use_mm_for_euclid_dist`` mode and a ``min`` against the model's blocked matmul form.
+- ``likelihoods``: PLASTIC's likelihoods under 7 models of 50,000 stored states, asked one
+  model at a time against one :class:`ModelBank` (what ``PolicyLibrary.likelihoods`` uses).
 
 Synthetic inputs (uniform states, their CMAC tiles); medians of ``--rounds`` alternating rounds.
 Usage::
@@ -23,6 +25,7 @@ from collections.abc import Callable
 import torch
 
 from plastic_torch import q_function
+from plastic_torch.model_bank import ModelBank
 from plastic_torch.q_function import QConfig, cmac_update
 from plastic_torch.teammate_model import NearestNeighborModel, TeammateModelConfig
 
@@ -104,6 +107,35 @@ def bench_nearest(rounds: int, stored: int = 50_000, dim: int = 14) -> None:
         )
 
 
+def bench_likelihoods(rounds: int, models: int = 7, stored: int = 50_000, dim: int = 11) -> None:
+    g = torch.Generator().manual_seed(1)
+    config = TeammateModelConfig(chunk_size=65536, compute_mode="use_mm_for_euclid_dist")
+    bank_of = []
+    for _ in range(models):
+        model = NearestNeighborModel(dim, [False, False, True], config)
+        before = torch.rand(stored, 3, generator=g) * 40
+        after = before + torch.randn(stored, 3, generator=g)
+        bank_of.append(model.fit(torch.rand(stored, dim, generator=g), before, after))
+    bank = ModelBank(bank_of)
+    for queries in (16, 56, 200):
+        s = torch.rand(queries, dim, generator=g)
+        x = torch.rand(queries, 3, generator=g) * 40
+        x_next = x + torch.randn(queries, 3, generator=g)
+
+        def one_at_a_time(s=s, x=x, x_next=x_next):
+            return torch.stack([m.likelihood(s, x, x_next) for m in bank_of])
+
+        def together(s=s, x=x, x_next=x_next):
+            return bank.likelihood(s, x, x_next)
+
+        ms = _alternate({"models": one_at_a_time, "bank": together}, rounds, 5)
+        print(
+            f"likelihoods {queries:3d} queries x {models} models x {stored} stored: one model at "
+            f"a time {ms['models']:.1f} ms, bank {ms['bank']:.1f} ms "
+            f"({ms['models'] / ms['bank']:.2f}x), same: {torch.equal(one_at_a_time(), together())}"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
@@ -112,6 +144,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     bench_cmac(args.rounds)
     bench_nearest(args.rounds)
+    bench_likelihoods(args.rounds)
 
 
 if __name__ == "__main__":
