@@ -62,17 +62,27 @@ def library_actor(library: PolicyLibrary) -> Act:
     def act(choice: torch.Tensor, td: TensorDictBase) -> torch.Tensor:
         obs, mask = td.get("observation"), td.get("action_mask")  # on the env's device
         q = torch.zeros(mask.shape, device=mask.device)
-        encoded = {}  # encoding key -> every row's encoding, shared by entries that encode alike
-        for entry in choice.unique().tolist():
-            rows = (choice == entry).nonzero().squeeze(1).to(mask.device)
-            module = library.combined.q if entry == COMBINED else library[library.names[entry]].q
+        choice = choice.to(mask.device)
+        modules = {
+            entry: library.combined.q if entry == COMBINED else library[library.names[entry]].q
+            for entry in choice.unique().tolist()
+        }
+        shared: dict[tuple, list[int]] = {}  # encoding key -> the entries that encode alike
+        for entry, module in modules.items():
             key = module.encoding_key()
             if key is None:
+                rows = (choice == entry).nonzero().squeeze(1)
                 q[rows] = module.q_values(obs[rows])
-                continue
-            if key not in encoded:
-                encoded[key] = module.encode(obs)
-            q[rows] = module.q_values_encoded(encoded[key][rows])
+            else:
+                shared.setdefault(key, []).append(entry)
+        for entries in shared.values():
+            # the rows of these entries, encoded once; each entry's Q from its own rows' codes
+            picked = torch.isin(choice, torch.tensor(entries, device=choice.device))
+            rows = picked.nonzero().squeeze(1)  # [R]
+            codes = modules[entries[0]].encode(obs[rows])  # [R, ...]
+            for entry in entries:
+                mine = (choice[rows] == entry).nonzero().squeeze(1)  # positions within rows
+                q[rows[mine]] = modules[entry].q_values_encoded(codes[mine])
         return masked_max(q, mask)[1]
 
     return act

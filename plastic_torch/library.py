@@ -195,10 +195,10 @@ class PolicyLibrary:
         if missing:
             raise ValueError(f"entries {missing} have no teammate model, so no likelihood")
         models = [e.model for e in self._values()]
-        if not ModelBank.supports(models):
+        if self._bank is None or not self._bank.holds(models):  # an entry or a store changed
+            self._bank = ModelBank(models) if ModelBank.supports(models) else None
+        if self._bank is None:
             return torch.stack([m.likelihood(s, x, x_next) for m in models])
-        if self._bank is None or not self._bank.holds(models):
-            self._bank = ModelBank(models)  # rebuilt when an entry or a store changes
         return self._bank.likelihood(s, x, x_next)
 
     def check_compatible(

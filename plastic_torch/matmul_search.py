@@ -6,11 +6,13 @@ query's nearest row has the least ``[s, 1] . [-2 y, |y|^2]``: one product with a
 scores. The search keeps only each group of :data:`GROUP` rows' least score (``amin``, which is
 vectorised on CPU where an index-returning reduction is not), picks each query's best group per
 store, and scores that group's rows again to find the row. Several stores of equal width are
-searched in the same products: each is padded to whole groups with rows no query can pick
-(score ``+inf``), so a group never straddles two stores.
+searched in the same products: each is padded with rows no query can pick (score ``+inf``) to
+the longest store's length in whole groups, so a group never straddles two stores.
 
 Float rounding of the products can swap two rows whose squared distances differ by about 1e-6
-of ``|y|^2``; exact ties (identical rows) go to the lowest index.
+of ``|y|^2``; exact ties (identical rows) go to the lowest index. The scores are float32
+products: on CUDA, TF32 matmuls (``torch.backends.cuda.matmul.allow_tf32``, off by default)
+would coarsen them to about 1e-3.
 """
 
 from __future__ import annotations
@@ -18,15 +20,18 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["GROUP", "augmented_stores", "block_rows", "nearest_rows"]
+__all__ = ["GROUP", "MAX_QUERIES", "augmented_stores", "block_rows", "nearest_rows"]
 
 #: rows per group: each group's least score is kept, then the winning group is scored again
 GROUP = 128
 #: a block of rows holds at most this many scores (queries x rows) unless it is smaller than
-#: :data:`MIN_BLOCK` rows: 8,192-row blocks of 56 queries against 7 x 50,000 rows took 14 ms,
-#: 2,048-row blocks 18 ms (docs/performance.md)
+#: :data:`MIN_BLOCK` rows: 56 queries against 7 x 50,000 rows took 14.4 ms in blocks of 8,192
+#: rows, 17.9 ms in blocks of 2,048 (docs/performance.md)
 MAX_SCORES = 2**19
 MIN_BLOCK = 8192
+#: queries searched at once: bounds the scores, the group minima and the rescored groups
+#: (about 90 MB at 1,024 queries against 7 x 50,000 rows of 11 features)
+MAX_QUERIES = 1024
 
 
 def augmented_stores(stores: list[Tensor]) -> Tensor:
@@ -51,7 +56,8 @@ def augmented_stores(stores: list[Tensor]) -> Tensor:
 
 def block_rows(queries: int, limit: int | None = None) -> int:
     """Stored rows scored per product for ``queries`` queries: ``MAX_SCORES // queries``, at
-    least ``MIN_BLOCK``, at most ``limit`` (a memory bound), in whole groups."""
+    least ``MIN_BLOCK``, at most ``limit`` (a memory bound) rounded down to whole groups, and at
+    least one group."""
     rows = max(MIN_BLOCK, MAX_SCORES // max(1, queries))
     if limit is not None:
         rows = min(rows, limit)
@@ -65,11 +71,15 @@ def nearest_rows(aug: Tensor, s: Tensor, limit: int | None = None) -> Tensor:
     Args:
         aug: augmented stores [E, Mp, D + 1] (:func:`augmented_stores`).
         s: queries [B, D], finite, on ``aug``'s device and dtype.
-        limit: most stored rows per product (the scores held at once: B x limit).
+        limit: most stored rows per product (see :func:`block_rows`); the scores held at once
+            are at most ``MAX_QUERIES`` x that many.
 
     Returns:
         index [E, B] (int64 rows of each store).
     """
+    if s.shape[0] > MAX_QUERIES:
+        parts = [nearest_rows(aug, part, limit) for part in s.split(MAX_QUERIES)]
+        return torch.cat(parts, dim=1)
     stores, padded, width = aug.shape
     b = s.shape[0]
     if b == 0:

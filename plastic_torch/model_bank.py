@@ -5,9 +5,11 @@ was (:meth:`PolicyLibrary.likelihoods`). Asked one model at a time, the same que
 against each store in turn, with the small per-call operations repeated for each. A
 :class:`ModelBank` stacks the stores (augmented for the matmul search, each padded to whole
 groups of rows) and their next states, so one pass of blocked products finds each query's
-nearest row in every store and the likelihoods follow as one ``[E, B]`` computation. Its
-answers are each model's own (:meth:`NearestNeighborModel.likelihood`): the same search, the
-same arithmetic.
+nearest row in every store and the likelihoods follow as one ``[E, B]`` computation. It runs
+each model's own search and arithmetic (:meth:`NearestNeighborModel.likelihood`) over other
+blocks of rows; on CPU every score comes out bit for bit the same whatever its block, so the
+answers are each model's own (tested). A GPU's BLAS may pick its kernels by shape, and could
+round a near tie otherwise.
 
 It holds the models that use the matmul search with one neighbour and share their
 prediction form and teammate layout (the configs' default); :meth:`ModelBank.supports` says
@@ -49,10 +51,12 @@ class ModelBank:
     def __init__(self, models: list[NearestNeighborModel]) -> None:
         if not self.supports(models):
             raise ValueError(
-                "a ModelBank holds non-empty models of one state width and teammate layout that "
-                "use compute_mode 'use_mm_for_euclid_dist', neighbors = 1 and one prediction form"
+                "a ModelBank holds non-empty models of one state width, teammate layout, device "
+                "and dtype that use compute_mode 'use_mm_for_euclid_dist', neighbors = 1 and "
+                "one prediction form"
             )
         self.key = self.store_key(models)
+        self.forms = [self._form(m) for m in models]
         self.check_query = models[0].check_query  # the shapes and finiteness every model needs
         self.prediction = models[0].config.prediction
         self.chunk_size = min(m.config.chunk_size for m in models)
@@ -65,9 +69,16 @@ class ModelBank:
         if self.prediction == "displacement":
             self.moved = _stacked([m.displacement(slice(None)) for m in models], padded)
 
+    @staticmethod
+    def _form(model: NearestNeighborModel) -> tuple:
+        """The settings the bank answers by (a config may be changed in place)."""
+        return (model.config.compute_mode, model.config.neighbors, model.config.prediction)
+
     def holds(self, models: list[NearestNeighborModel]) -> bool:
-        """Were these models' stores, as they are now, the bank's?"""
-        return same_store(self.key, self.store_key(models))
+        """Were these models, their stores and settings as they are now, the bank's?"""
+        return same_store(self.key, self.store_key(models)) and self.forms == [
+            self._form(m) for m in models
+        ]
 
     @staticmethod
     def supports(models: list[NearestNeighborModel]) -> bool:
@@ -75,13 +86,15 @@ class ModelBank:
         if not models or any(len(m) == 0 for m in models):
             return False
         first = models[0]
+        buffers = ("states", "before", "after", "sigma", "is_angle")
         return all(
-            m.config.compute_mode == "use_mm_for_euclid_dist"
+            all(getattr(m, b).device == first.states.device for b in buffers)
+            and m.states.dtype == first.states.dtype
+            and m.config.compute_mode == "use_mm_for_euclid_dist"
             and m.config.neighbors == 1
             and m.config.prediction == first.config.prediction
             and m.state_dim == first.state_dim
             and torch.equal(m.is_angle, first.is_angle)
-            and m.states.device == first.states.device
             for m in models
         )
 
@@ -92,8 +105,8 @@ class ModelBank:
 
     @torch.no_grad()
     def nearest(self, s: Tensor) -> Tensor:
-        """index [E, B]: each query's nearest row in each store (:meth:`NearestNeighborModel.
-        nearest`'s rows) of the query states ``s`` [B, D]."""
+        """index [E, B]: each query's nearest row in each store, as
+        :meth:`NearestNeighborModel.nearest` finds it, for the query states ``s`` [B, D]."""
         self.check_query(s)
         return self._nearest(s)
 

@@ -294,6 +294,7 @@ class TileCodedQ(QFunction):
     def __init__(self, config: QConfig, num_features: int, num_actions: int) -> None:
         super().__init__(config, num_features, num_actions)
         self.coder = TileCoder(config.tile_coding, num_features)
+        self._coder_key = ("tiles", num_features, repr(asdict(config.tile_coding)))
         n = self.coder.num_active
         init = torch.full((config.tile_coding.table_size, num_actions), config.init_value / n)
         self.weight = nn.Parameter(init, requires_grad=False)  # [table_size, A]
@@ -309,8 +310,9 @@ class TileCodedQ(QFunction):
         return self.coder(x).to(torch.int32)
 
     def encoding_key(self) -> tuple:
-        """The tile coder is a function of its config and the feature width alone."""
-        return ("tiles", self.num_features, repr(asdict(self.coder.config)))
+        """The tile coder is a function of its config and the feature width alone (read when
+        it was built), on the device of its weights."""
+        return (*self._coder_key, self.weight.device)
 
     def q_values_encoded(self, phi: Tensor) -> Tensor:
         """Q [B, A] from active tile rows phi [B, n_active]."""

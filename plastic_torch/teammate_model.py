@@ -26,13 +26,14 @@ models' ranking while making the loss bounded.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import torch
 from torch import Tensor, nn
 
-from plastic_torch.matmul_search import GROUP, augmented_stores, nearest_rows
+from plastic_torch.matmul_search import augmented_stores, nearest_rows
 
 DISTANCE_SIGMA = 4.0  # metres, the paper's noise model for distance differences
 ANGLE_SIGMA = 40.0  # degrees, the paper's noise model for orientation differences
@@ -43,7 +44,7 @@ CDIST_MODES = (
     "use_mm_for_euclid_dist",
 )
 #: columns per group in :func:`row_min`
-MIN_GROUP = GROUP
+MIN_GROUP = 128
 
 
 @dataclass
@@ -53,7 +54,8 @@ class TeammateModelConfig:
     capacity: int | None = None
     """Most transitions kept; fit() keeps a uniform random subset beyond it (None: keep all)."""
     chunk_size: int = 8192
-    """Stored rows compared per cdist call (memory ~ 4 B x queries x chunk_size bytes)."""
+    """Stored rows compared per cdist call or product (memory ~ 4 B x queries x chunk_size
+    bytes; the matmul search rounds it down to whole groups of 128 rows)."""
     distance_sigma: float = DISTANCE_SIGMA
     """Noise scale of distance/position components (metres)."""
     angle_sigma: float = ANGLE_SIGMA
@@ -146,14 +148,24 @@ def wrap_angles(x: Tensor, is_angle: Tensor) -> Tensor:
     return torch.where(is_angle, wrap_degrees(x), x)
 
 
+def check_finite(*named: tuple[str, Tensor]) -> None:
+    """ValueError naming the first ``(name, [B, ...] tensor)`` with NaN or inf values, and up to
+    8 of its rows."""
+    for name, t in named:
+        if not bool(torch.isfinite(t).all()):
+            bad = (~torch.isfinite(t)).reshape(t.shape[0], -1).any(dim=1).nonzero()[:8, 0]
+            raise ValueError(f"{name} hold NaN or inf values (rows {bad.tolist()})")
+
+
 def same_store(a: tuple | None, b: tuple) -> bool:
     """Do two :meth:`NearestNeighborModel.store_key` keys (or tuples of their pairs) name the
-    same buffers at the same versions? A key holds its buffers, so while it is kept their
-    identities cannot pass to other tensors."""
+    same live buffers at the same versions?"""
     return (
         a is not None
         and len(a) == len(b)
-        and all(x is y and u == v for (x, u), (y, v) in zip(a, b, strict=True))
+        and all(
+            x() is not None and x() is y() and u == v for (x, u), (y, v) in zip(a, b, strict=True)
+        )
     )
 
 
@@ -272,6 +284,8 @@ class NearestNeighborModel(nn.Module):
                     f"{name} must be [{m}, {self.teammate_dim}] to match states, "
                     f"got {tuple(t.shape)}"
                 )
+        # a stored NaN would be every query's nearest neighbour in the matmul search
+        check_finite(("states", states), ("before", before), ("after", after))
         cap = self.config.capacity
         if cap is not None and m > cap:
             generator = torch.Generator().manual_seed(self.config.seed)
@@ -295,10 +309,7 @@ class NearestNeighborModel(nn.Module):
                     f"teammate states must be [{s.shape[0]}, {self.teammate_dim}], "
                     f"got {tuple(t.shape)}"
                 )
-        for name, t in (("query states", s), *(("teammate states", t) for t in teammates)):
-            if not bool(torch.isfinite(t).all()):  # a NaN is nobody's nearest neighbour
-                bad = (~torch.isfinite(t)).any(dim=1).nonzero().squeeze(1)[:8].tolist()
-                raise ValueError(f"{name} hold NaN or inf values (rows {bad})")
+        check_finite(("query states", s), *(("teammate states", t) for t in teammates))
 
     @torch.no_grad()
     def nearest(self, s: Tensor) -> tuple[Tensor, Tensor]:
@@ -340,16 +351,18 @@ class NearestNeighborModel(nn.Module):
 
     def _nearest_by_matmul(self, s: Tensor) -> tuple[Tensor, Tensor]:
         """``nearest`` by blocked products with the store augmented by its norms
-        (:mod:`plastic_torch.matmul_search`, blocks of at most ``chunk_size`` rows in whole
-        groups of 128), then the exact distance to the chosen row."""
+        (:mod:`plastic_torch.matmul_search`; ``chunk_size`` bounds the rows per product), then
+        the exact distance to the chosen row."""
         best_idx = nearest_rows(self.augmented_store(), s, self.config.chunk_size)[0]
         return best_idx, (s - self.states[best_idx]).norm(dim=1)
 
     def store_key(self) -> tuple:
-        """The model's buffers with their versions: another after a refit, a load (in place)
-        or a move to another device. Compare keys with :func:`same_store`."""
+        """Weak references to the model's buffers, with their versions: another key after a
+        refit, a load (in place) or a move to another device. Compare keys with
+        :func:`same_store`. Writes that bypass the version counter (through ``.data`` or a
+        NumPy view) are not seen: refit or load instead."""
         buffers = (self.states, self.before, self.after, self.sigma, self.is_angle)
-        return tuple((t, t._version) for t in buffers)
+        return tuple((weakref.ref(t), t._version) for t in buffers)
 
     def augmented_store(self) -> Tensor:
         """``[1, Mp, D + 1]`` the store for the matmul search, rebuilt whenever it changes."""

@@ -5,6 +5,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from plastic_torch import matmul_search
 from plastic_torch.evaluate import library_actor
 from plastic_torch.library import LibraryEntry, LibraryMeta, PolicyLibrary
 from plastic_torch.matmul_search import GROUP, augmented_stores, nearest_rows
@@ -55,14 +56,24 @@ def test_nearest_rows_of_stores_of_several_lengths_match_a_brute_force_search(li
         assert torch.equal(index[e], brute_force(store, s))
 
 
-def test_exact_ties_go_to_the_lowest_index_within_and_across_groups():
+@pytest.mark.parametrize("limit", [None, GROUP])
+def test_exact_ties_go_to_the_lowest_index_within_and_across_groups_and_blocks(limit):
     store = torch.zeros(3 * GROUP, 2)
     store[:, 0] = torch.arange(3 * GROUP, dtype=torch.float32) + 10.0
     store[[7, 3, GROUP + 1, 2 * GROUP + 9]] = torch.tensor([1.0, 1.0])  # four copies of a row
     s = torch.tensor([[1.2, 0.9], [130.0, 0.0]])
-    index = nearest_rows(augmented_stores([store, store.flip(0)]), s)
+    index = nearest_rows(augmented_stores([store, store.flip(0)]), s, limit)
     assert index[:, 0].tolist() == [3, 3 * GROUP - 1 - (2 * GROUP + 9)]
     assert index[:, 1].tolist() == [120, 3 * GROUP - 1 - 120]
+
+
+def test_many_queries_are_searched_in_parts_with_the_same_rows(monkeypatch):
+    g = gen(2)
+    aug = augmented_stores([torch.randn(500, 3, generator=g), torch.randn(70, 3, generator=g)])
+    s = torch.randn(50, 3, generator=g)
+    whole = nearest_rows(aug, s)
+    monkeypatch.setattr(matmul_search, "MAX_QUERIES", 7)
+    assert torch.equal(nearest_rows(aug, s), whole)
 
 
 def test_no_queries_and_bad_stores():
@@ -95,7 +106,18 @@ def test_the_bank_answers_as_each_model_does(prediction):
     assert bool((expected > 0).any() and (expected < 1).all())
 
 
+def test_models_with_other_block_sizes_share_a_bank():
+    models = [model(900, seed=0, chunk_size=GROUP), model(600, seed=1, chunk_size=65536)]
+    s = torch.randn(30, 5, generator=gen(4))
+    index = ModelBank(models).nearest(s)
+    assert all(torch.equal(index[e], m.nearest(s)[0]) for e, m in enumerate(models))
+
+
 def test_the_bank_refuses_models_it_cannot_answer_for():
+    assert not ModelBank.supports([])
+    empty = NearestNeighborModel(5, IS_ANGLE, TeammateModelConfig(compute_mode=MATMUL))
+    assert not ModelBank.supports([model(50), empty])
+    assert not ModelBank.supports([model(50), model(50).double()])
     assert not ModelBank.supports([model(50), model(50, neighbors=2)])
     assert not ModelBank.supports([model(50), model(50, prediction="displacement")])
     exact = NearestNeighborModel(5, IS_ANGLE).fit(*_store(50))
@@ -132,14 +154,27 @@ def test_the_library_follows_a_refit_store_and_falls_back_for_other_models():
     def one_at_a_time():
         return torch.stack([lib[n].model.likelihood(s, x, x_next) for n in lib.names])
 
-    assert torch.equal(lib.likelihoods(s, x, x_next), one_at_a_time())
+    def same_and_bank():
+        assert torch.equal(lib.likelihoods(s, x, x_next), one_at_a_time())
+        return lib._bank
+
+    first = same_and_bank()
+    assert first is not None and same_and_bank() is first  # kept while nothing changes
     lib["type1"].model.fit(*_store(200))  # a refit: the bank must not answer from the old store
-    assert torch.equal(lib.likelihoods(s, x, x_next), one_at_a_time())
-    other = model(400, seed=4)
-    lib["type0"].model.load_state_dict(other.state_dict())  # copied in place
-    assert torch.equal(lib.likelihoods(s, x, x_next), one_at_a_time())
+    refit = same_and_bank()
+    assert refit is not first and len(refit.key) == len(first.key)
+    lib["type0"].model.load_state_dict(model(400, seed=4).state_dict())  # copied in place
+    loaded = same_and_bank()
+    assert loaded is not refit
+    for name in lib.names:  # settings changed in place: the other prediction form
+        lib[name].model.config.prediction = "displacement"
+    assert same_and_bank() is not loaded
+    lib.entries["type1"] = LibraryEntry(
+        "type1", lib["type1"].q, model(300, seed=5, prediction="displacement")
+    )
+    assert same_and_bank() is not None  # an entry replaced
     lib.add(LibraryEntry("type2", lib["type0"].q, model(100, seed=6, neighbors=3)))
-    assert torch.equal(lib.likelihoods(s, x, x_next), one_at_a_time())  # no bank: the loop
+    assert same_and_bank() is None  # a model the bank cannot hold: one model at a time
 
 
 def test_the_actor_shares_one_encoding_between_entries_that_encode_alike():

@@ -84,7 +84,7 @@ def test_ties_go_to_the_lowest_index_across_chunks(mode, chunk):
 
 
 def test_the_matmul_search_follows_a_new_or_loaded_store():
-    """The stored rows' norms are cached; a refit or a loaded state_dict replaces them."""
+    """The augmented store is cached; a refit or a loaded state_dict replaces it."""
     config = TeammateModelConfig(compute_mode="use_mm_for_euclid_dist")
     model = NearestNeighborModel(1, IS_ANGLE, config)
     zeros = torch.zeros(2, 3)
@@ -271,6 +271,12 @@ def test_errors_are_clear():
         model.likelihood(queries(b=3), torch.full((3, 3), float("inf")), torch.zeros(3, 3))
     with pytest.raises(ValueError, match="before"):
         empty.fit(torch.zeros(5, 4), torch.zeros(4, 3), torch.zeros(5, 3))
+    stored = torch.zeros(5, 4)
+    stored[3, 0] = float("nan")  # in the matmul search it would be every query's neighbour
+    with pytest.raises(ValueError, match=r"states hold NaN or inf values \(rows \[3\]\)"):
+        empty.fit(stored, torch.zeros(5, 3), torch.zeros(5, 3))
+    with pytest.raises(ValueError, match="after hold NaN"):
+        empty.fit(torch.zeros(5, 4), torch.zeros(5, 3), torch.full((5, 3), float("inf")))
     with pytest.raises(ValueError, match="capacity"):
         TeammateModelConfig(capacity=0)
     with pytest.raises(ValueError, match="compute_mode"):
