@@ -195,3 +195,20 @@ def test_the_actor_shares_one_encoding_between_entries_that_encode_alike():
     for i in range(60):
         q = lib[lib.names[int(choice[i])]].q.q_values(obs[i : i + 1])[0]
         assert int(actions[i]) == int(q.masked_fill(~mask[i], float("-inf")).argmax())
+
+
+@pytest.mark.cuda
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_the_bank_on_cuda_finds_the_cpu_rows():
+    """Random stores have no near ties, so the GPU's products must find the same rows."""
+    sizes = (3000, 700, 5000)
+    cpu = ModelBank([model(m, seed=e) for e, m in enumerate(sizes)])
+    cuda = ModelBank([model(m, seed=e).to("cuda") for e, m in enumerate(sizes)])
+    g = gen(11)
+    s = torch.randn(1500, 5, generator=g)  # more than MAX_QUERIES: searched in parts
+    x = torch.randn(1500, 6, generator=g) * 20
+    x_next = x + torch.randn(1500, 6, generator=g) * 3
+    assert torch.equal(cuda.nearest(s.cuda()).cpu(), cpu.nearest(s))
+    torch.testing.assert_close(
+        cuda.likelihood(s.cuda(), x.cuda(), x_next.cuda()).cpu(), cpu.likelihood(s, x, x_next)
+    )
