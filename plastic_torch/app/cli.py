@@ -5,8 +5,8 @@ Every command reads one experiment config: ``--config FILE`` (TOML; see
 flag is a field of the config (:data:`FLAGS`), so what a flag does can also be written in a
 config file. Commands:
 
-* ``collect`` / ``train`` / ``evaluate`` / ``crossplay`` / ``heldout`` / ``capacity`` /
-  ``reproduce`` -- the experiment stages (:mod:`plastic_torch.app.stages`), in
+* ``collect`` / ``train`` / ``evaluate`` / ``crossplay`` / ``playstyles`` / ``heldout`` /
+  ``capacity`` / ``reproduce`` -- the experiment stages (:mod:`plastic_torch.app.stages`), in
   ``runs/<name>__<seed>/``;
 * ``bench``, ``render``, ``behaviors``, ``responses``, ``identify``, ``sanity``, ``soak`` --
   tools over the simulator;
@@ -39,6 +39,11 @@ FLAGS: dict[str, dict[str, str]] = {
     "crossplay": {
         **_COMMON,
         "--cross-play-episodes": "crossplay.episodes",
+        "--results": "evaluate.results",
+    },
+    "playstyles": {
+        **_COMMON,
+        "--playstyle-episodes": "playstyles.episodes",
         "--results": "evaluate.results",
     },
     "heldout": {
@@ -120,6 +125,7 @@ _HELP = {
     "train": "FQI policies + teammate models -> a policy library",
     "evaluate": "the paper's protocol: trials x episodes per method",
     "crossplay": "each library policy with each teammate type",
+    "playstyles": "what each library policy does with each type: options, who scores",
     "heldout": "PLASTIC and baselines with types not in the library",
     "capacity": "teammate-model capacity: speed and accuracy",
     "reproduce": "collect -> train -> evaluate -> cross-play",
@@ -197,7 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
 #: cores, where torch's threads spin against it (docs/performance.md). The others fit Q
 #: functions or query models with larger ops (train, capacity, and reproduce and demo, which
 #: train) and keep torch's default, a thread per core.
-SIMULATION = {"collect", "evaluate", "crossplay", "heldout", "bench", "render"} | {
+SIMULATION = {"collect", "evaluate", "crossplay", "playstyles", "heldout", "bench"} | {
+    "render",
     "behaviors",
     "responses",
     "identify",

@@ -14,6 +14,7 @@ device = "cpu"     # where every stage simulates, fits and evaluates ("cuda", "c
 [workers]    # plastic_torch.workers.WorkerSettings: a process per core (default), local, Ray
 [evaluate]   # EvaluateSettings: the paper's protocol (trials, episodes, methods)
 [crossplay]  # CrossPlaySettings: episodes per cell
+[playstyles] # PlayStylesSettings: episodes per policy and type
 [heldout]    # HeldoutSettings: sampled teams
 [capacity]   # CapacitySettings: the teammate-model capacity study
 [render] [behaviors] [responses] [identify] [sanity] [soak] [bench]   # the tools' settings
@@ -157,6 +158,17 @@ class CrossPlaySettings:
 
     def __post_init__(self) -> None:
         _positive(self, "episodes", allow_zero=("episodes",))
+
+
+@dataclass(frozen=True)
+class PlayStylesSettings:
+    """``plastic playstyles``: what each library policy does with each type."""
+
+    episodes: int = 500
+    """Episodes per policy and type."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "episodes")
 
 
 @dataclass(frozen=True)
@@ -321,6 +333,7 @@ _TABLES: dict[str, type] = {
     "workers": WorkerSettings,
     "evaluate": EvaluateSettings,
     "crossplay": CrossPlaySettings,
+    "playstyles": PlayStylesSettings,
     "heldout": HeldoutSettings,
     "capacity": CapacitySettings,
     "render": RenderSettings,
@@ -359,6 +372,7 @@ class ExperimentConfig:
     workers: WorkerSettings = field(default_factory=WorkerSettings)
     evaluate: EvaluateSettings = field(default_factory=EvaluateSettings)
     crossplay: CrossPlaySettings = field(default_factory=CrossPlaySettings)
+    playstyles: PlayStylesSettings = field(default_factory=PlayStylesSettings)
     heldout: HeldoutSettings = field(default_factory=HeldoutSettings)
     capacity: CapacitySettings = field(default_factory=CapacitySettings)
     render: RenderSettings = field(default_factory=RenderSettings)

@@ -20,6 +20,7 @@ collecting a subset of the types (``--types``) gives each type the data of a ful
 | ``eval.down_one`` | | the all-scripted Down One matches |
 | ``crossplay.env`` | chunk c | the environments of chunk c of the cross-play rows |
 | ``crossplay.random_agent`` | | the random-legal reference row |
+| ``playstyles.env`` | row r | the environments of the play-style report's row r |
 | ``heldout.styles`` | | the sampled held-out styles |
 | ``heldout.fixed`` | chunk c | the environments of chunk c of the fixed library policies' rows |
 """
@@ -45,6 +46,7 @@ STREAMS: dict[str, Callable[..., int]] = {
     "eval.down_one": lambda seed: seed,
     "crossplay.env": lambda seed, chunk: seed + 3 + 7919 * chunk,
     "crossplay.random_agent": lambda seed: seed + 11,
+    "playstyles.env": lambda seed, row: seed + 17 + 7919 * row,
     "heldout.styles": lambda seed: seed + 5,
     "heldout.fixed": lambda seed, chunk: seed + 13 + 7919 * chunk,
 }

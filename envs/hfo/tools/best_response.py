@@ -41,6 +41,7 @@ from envs.hfo.responses import (
     ResponseRule,
 )
 from envs.hfo.state import Status
+from envs.hfo.tools.play_style import play_episodes
 
 __all__ = [
     "FAMILY_CHASES",
@@ -72,28 +73,8 @@ def play_policy(
         preset, num_envs, device=device, seed=seed, teammates=list(teammates), mode="async"
     )
     env.set_teammate_types(torch.arange(num_envs, device=env.device) % n_types)
-    types = torch.arange(num_envs) % n_types
     policy = make_policy(env.feature_set, env.actions.num_teammates)
-    played = torch.zeros(n_types, dtype=torch.long)
-    goals = torch.zeros(n_types, dtype=torch.long)
-    td = env.reset()
-    while bool((played < episodes).any()):
-        out = env.step(policy(td))["next"]
-        done = out.get("done").reshape(-1).cpu()
-        if bool(done.any()):
-            goal = out.get("status").reshape(-1).cpu() == Status.GOAL
-            for t in range(n_types):
-                ended = done & (types == t)
-                room = int(episodes - played[t])
-                if room <= 0 or not bool(ended.any()):
-                    continue
-                idx = ended.nonzero().squeeze(1)[:room]
-                goals[t] += int(goal[idx].sum())
-                played[t] += idx.numel()
-            td = env.reset(out.set("_reset", out.get("done").clone()))
-        else:
-            td = out
-    return goals
+    return play_episodes(env, policy, [str(t) for t in teammates], episodes).goals
 
 
 @dataclass

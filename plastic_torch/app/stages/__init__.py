@@ -1,5 +1,5 @@
 """The experiment stages, each ``run(config, run_dir) -> Path`` (no argparse): collect, train,
-evaluate, crossplay, heldout, capacity and reproduce (all of them in order)."""
+evaluate, crossplay, playstyles, heldout, capacity and reproduce (all of them in order)."""
 
 from plastic_torch.app.stages import (
     capacity,
@@ -7,6 +7,7 @@ from plastic_torch.app.stages import (
     crossplay,
     evaluate,
     heldout,
+    playstyles,
     reproduce,
     train,
 )
@@ -16,6 +17,7 @@ STAGES = {
     "train": train.run,
     "evaluate": evaluate.run,
     "crossplay": crossplay.run,
+    "playstyles": playstyles.run,
     "heldout": heldout.run,
     "capacity": capacity.run,
     "reproduce": reproduce.run,

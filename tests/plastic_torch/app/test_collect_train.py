@@ -193,6 +193,23 @@ def test_collect_train_and_load_the_library(tmp_path):
     assert cross["columns"] == ["playmaker", "soloist"] and cross["episodes"][0] == [10, 10]
     cross_table = (results / "crossplay.md").read_text()
     assert f"{cross['fraction'][2][1]:.3f} ± {cross['stderr'][2][1]:.3f}" in cross_table
+    # the play styles: each cross-play row with each type, its goals and decisions by option
+    proc = _plastic(["playstyles", "--config", "exp.toml", "--playstyle-episodes", "4"], tmp_path)
+    assert proc.wait(timeout=600) == 0, proc.stderr.read()
+    styles = json.loads((results / "playstyles.json").read_text())["styles"]
+    assert list(styles) == cross["rows"]
+    for style in styles.values():
+        assert style["types"] == ["playmaker", "soloist"] and style["episodes"] == 4
+        assert all(0 <= own <= goals <= 4 for own, goals in zip(style["own_goals"], style["goals"]))
+        assert len(style["decisions"][0]) == 11 and sum(map(sum, style["decisions"])) > 0
+    combined = styles["combined"]
+    cell = f"{combined['goals'][1] / 4:.3f} ("
+    row = next(
+        line
+        for line in (results / "playstyles.md").read_text().splitlines()
+        if line.startswith("| combined |")
+    )
+    assert cell in row
     # held-out types: sampled teams, and leave-one-type-out libraries
     proc = _plastic(
         [

@@ -1,0 +1,138 @@
+"""How an ad hoc agent plays with each teammate type: the options it takes, and who scores.
+
+:func:`play_episodes` plays a policy in an env whose episodes are spread over teammate types,
+``episodes`` finished episodes per type, and records per type the goals, the goals the agent
+scored itself (it was the last player with the ball in reach, HFORef's holder, when the ball
+crossed the line) and the agent's decisions by option. Only the episodes that count are counted:
+each type's first ``episodes`` to finish, in batch order, as
+:func:`~envs.hfo.tools.best_response.play_policy` counts them.
+
+``plastic playstyles`` reports it for every policy of a library
+(:mod:`plastic_torch.app.stages.playstyles`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+
+from envs.hfo.env import HFOEnv
+from envs.hfo.state import Status
+
+__all__ = ["AGENT", "PlayStyle", "play_episodes"]
+
+#: The ad hoc agent's index among the players (offense player 0).
+AGENT = 0
+
+#: ``policy(td [B]) -> td`` with ``"action"`` [B] set (read where ``"decision"`` is true).
+Policy = Callable[[TensorDictBase], TensorDictBase]
+
+
+@dataclass
+class PlayStyle:
+    """What one policy did with each of ``types``, over ``episodes`` episodes per type."""
+
+    types: list[str]
+    options: list[str]
+    """The agent's option names, the on-ball ones first (``ActionSet.names``)."""
+    num_on_ball: int
+    episodes: int
+    goals: torch.Tensor  # [T] long
+    own_goals: torch.Tensor  # [T] long: goals the agent scored itself
+    decisions: torch.Tensor  # [T, A] long: the agent's decisions by option
+
+    @property
+    def on_ball(self) -> torch.Tensor:
+        """``[T, A_on]`` each type's on-ball options as shares of its on-ball decisions."""
+        part = self.decisions[:, : self.num_on_ball].double()
+        return part / part.sum(dim=1, keepdim=True).clamp(min=1)
+
+    @property
+    def off_ball(self) -> torch.Tensor:
+        """``[T, A_off]`` each type's off-ball moves as shares of its off-ball decisions."""
+        part = self.decisions[:, self.num_on_ball :].double()
+        return part / part.sum(dim=1, keepdim=True).clamp(min=1)
+
+    @property
+    def own_share(self) -> torch.Tensor:
+        """``[T]`` the share of the goals that the agent scored itself (0 without goals)."""
+        return self.own_goals.double() / self.goals.double().clamp(min=1)
+
+    def to_json(self) -> dict:
+        return {
+            "types": self.types,
+            "options": self.options,
+            "num_on_ball": self.num_on_ball,
+            "episodes": self.episodes,
+            "goals": self.goals.tolist(),
+            "own_goals": self.own_goals.tolist(),
+            "decisions": self.decisions.tolist(),
+        }
+
+    @classmethod
+    def from_json(cls, data: dict) -> PlayStyle:
+        tensors = {k: torch.tensor(data[k]) for k in ("goals", "own_goals", "decisions")}
+        return cls(
+            list(data["types"]),
+            list(data["options"]),
+            int(data["num_on_ball"]),
+            int(data["episodes"]),
+            **tensors,
+        )
+
+
+def play_episodes(env: HFOEnv, policy: Policy, types: list[str], episodes: int) -> PlayStyle:
+    """``episodes`` episodes of ``policy`` with each type (``types`` names the env's teammate
+    list, which ``env.teammate_types`` indexes), from a fresh reset of ``env``."""
+    if episodes < 1:
+        raise ValueError(f"episodes = {episodes}: must be >= 1")
+    kinds = env.teammate_types.cpu()  # [B]
+    n_types = len(types)
+    if int(kinds.max()) >= n_types:
+        raise ValueError(
+            f"types names {n_types} teammate types, but the env draws from {int(kinds.max()) + 1}"
+        )
+    missing = [types[t] for t in range(n_types) if not bool((kinds == t).any())]
+    if missing:
+        raise ValueError(f"no episode of the env plays with {missing}")
+    n_options = env.actions.num_actions
+    played = torch.zeros(n_types, dtype=torch.long)
+    goals = torch.zeros(n_types, dtype=torch.long)
+    own_goals = torch.zeros(n_types, dtype=torch.long)
+    decisions = torch.zeros(n_types, n_options, dtype=torch.long)
+    pending = torch.zeros(kinds.shape[0], n_options, dtype=torch.long)  # [B, A] this episode's
+    td = env.reset()
+    while bool((played < episodes).any()):
+        td = policy(td)
+        deciding = td.get("decision").reshape(-1).cpu().nonzero().squeeze(1)
+        pending[deciding, td.get("action").reshape(-1).cpu()[deciding]] += 1
+        out = env.step(td)["next"]
+        done = out.get("done").reshape(-1).cpu()
+        if bool(done.any()):
+            goal = out.get("status").reshape(-1).cpu() == Status.GOAL
+            own = goal & (env.sim.state.holder.cpu() == AGENT)
+            for t in range(n_types):
+                room = int(episodes - played[t])
+                ended = (done & (kinds == t)).nonzero().squeeze(1)[: max(room, 0)]
+                if ended.numel() == 0:
+                    continue
+                goals[t] += int(goal[ended].sum())
+                own_goals[t] += int(own[ended].sum())
+                decisions[t] += pending[ended].sum(dim=0)
+                played[t] += ended.numel()
+            pending[done] = 0
+            td = env.reset(out.set("_reset", out.get("done").clone()))
+        else:
+            td = out
+    return PlayStyle(
+        list(types),
+        env.actions.names,
+        env.actions.num_on_ball,
+        episodes,
+        goals,
+        own_goals,
+        decisions,
+    )
