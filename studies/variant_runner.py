@@ -51,6 +51,14 @@ def verdict(diffs: list[str]) -> str:
     return "identical" if not diffs else "DIFFERS " + "; ".join(diffs)
 
 
+def json_report(record: Record, diffs: list[str] | None) -> str:
+    """A report for :func:`run_variants`: the record as JSON, or with ``--check`` whether it is
+    as recorded (and how long it took)."""
+    if diffs is None:
+        return json.dumps(record)
+    return f"{record['variant']}: {verdict(diffs)} ({record['seconds']} s)"
+
+
 def run_variants(
     parser: argparse.ArgumentParser,
     args: argparse.Namespace,

@@ -36,7 +36,7 @@ from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.state import Status
-from studies.variant_runner import run_variants, study_parser, verdict
+from studies.variant_runner import json_report, run_variants, study_parser
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
@@ -150,13 +150,6 @@ def differences(record: dict[str, Any]) -> list[str]:
     return [f"no recorded line for {want} with these episodes and seed"]
 
 
-def report(record: dict[str, Any], diffs: list[str] | None) -> str:
-    """The record as JSON, or with ``--check`` whether it is as recorded."""
-    if diffs is None:
-        return json.dumps(record)
-    return f"{record['variant']}: {verdict(diffs)} ({record['seconds']} s)"
-
-
 def main() -> None:
     parser = study_parser(__doc__.splitlines()[0], 1000, "per teammate type", OUT)
     parser.add_argument("--list", action="store_true", help="check and list the variants")
@@ -166,7 +159,7 @@ def main() -> None:
         for name in every:
             print(f"{name}: {describe(Variant.load(name))}")
         return
-    run_variants(parser, args, every, run, differences, report)
+    run_variants(parser, args, every, run, differences, json_report)
 
 
 if __name__ == "__main__":
