@@ -1,19 +1,18 @@
-"""Does the defense stop a lone dribbler? The lone-dribbler study (limited HFO).
+"""Does the defense stop a lone dribbler? The lone-dribbler study.
 
 The learned policies of limited HFO do not pass: they chase the ball, dribble and shoot, and
 the agent scores most of its team's goals itself (`plastic playstyles`,
 [docs/results.md](../../docs/results.md#env-v8-what-the-learned-policies-do)). This study asks
 how far that play goes against the defense with no learning at all. A hand-written agent, the
 *lone dribbler*, goes to every loose ball, long-dribbles while it is short of ``shoot_x`` and
-shoots beyond it, and never passes. Each variant (``variants/<name>.toml``) sets its
-``shoot_x`` and fields of the ``press`` defense (:class:`DefenseStyle`), then plays
+shoots beyond it, and never passes. Each variant (``variants/<name>.toml``) names a preset
+(limited HFO by default), sets its ``shoot_x`` and fields of the preset's defense
+(:class:`DefenseStyle`: ``press`` in limited HFO, ``zonal`` in full HFO), then plays
 
-* the lone dribbler alone against the goalie and the defender (1v2), ``7 x --episodes``
-  episodes;
-* the lone dribbler with each built-in type (2v2), ``--episodes`` per type, with the share of
-  the goals it scored itself (:mod:`envs.hfo.tools.play_style`);
-* the all-scripted teams (2v2) and their Down One (1v2, the team without role 0), ``--episodes``
-  per type,
+* the lone dribbler alone against the whole defense (1v2, 1v5), ``7 x --episodes`` episodes;
+* the lone dribbler with each built-in type (2v2, 4v5), ``--episodes`` per type, with the share
+  of the goals it scored itself (:mod:`envs.hfo.tools.play_style`);
+* the all-scripted teams and their Down One (the team without role 0), ``--episodes`` per type,
 
 and writes one JSON record to ``runs/studies/lone_dribbler/<name>.json``. ``--check`` compares
 a record with its line of ``results.jsonl``, number for number::
@@ -24,9 +23,10 @@ a record with its line of ``results.jsonl``, number for number::
 A variant file::
 
     description = "the defenders dash at full power"
+    preset = "limited"      # or "full"
     [dribbler]
     shoot_x = 40.0          # m: shoots beyond it (the goal line at 52.5)
-    [defense]               # DefenseStyle fields of the press preset
+    [defense]               # DefenseStyle fields of the preset's defense
     dash_power = 100.0
 """
 
@@ -43,7 +43,8 @@ import torch
 
 from envs.hfo.behaviors import DEFENSES, STYLES, DefenseStyle, play_scripted
 from envs.hfo.behaviors.match import down_one_config
-from envs.hfo.config_util import strict_from_dict
+from envs.hfo.behaviors.team import default_defense
+from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.tools.play_style import play_episodes
@@ -53,7 +54,7 @@ HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
 RECORDED = HERE / "results.jsonl"
 OUT = HERE.parents[1] / "runs" / "studies" / "lone_dribbler"
-PRESET = "limited"
+PRESETS = ("limited", "full")
 #: Episodes of one type stepped together.
 SLOTS = 125
 
@@ -71,19 +72,24 @@ class Variant:
     """One variant of the study, as its TOML file gives it."""
 
     description: str
+    preset: str = "limited"  # of PRESETS
     dribbler: dict = field(default_factory=dict)  # Dribbler fields
-    defense: dict = field(default_factory=dict)  # DefenseStyle fields of the press preset
+    defense: dict = field(default_factory=dict)  # DefenseStyle fields of the preset's defense
 
     @classmethod
     def load(cls, name: str) -> Variant:
         path = VARIANTS / f"{name}.toml"
-        return strict_from_dict(cls, load_toml(path), str(path))
+        variant = strict_from_dict(cls, load_toml(path), str(path))
+        if variant.preset not in PRESETS:
+            raise ConfigError(f"[{path}] preset {variant.preset!r}: one of {PRESETS}")
+        return variant
 
     def the_dribbler(self) -> Dribbler:
         return strict_from_dict(Dribbler, self.dribbler, "dribbler")
 
     def the_defense(self) -> DefenseStyle:
-        fields = {**dataclasses.asdict(DEFENSES["press"]), **self.defense}
+        name = default_defense(HFOConfig.preset(self.preset))
+        fields = {**dataclasses.asdict(DEFENSES[name]), **self.defense}
         return strict_from_dict(DefenseStyle, fields, "defense")
 
 
@@ -104,17 +110,19 @@ def play(variant: Variant, episodes: int, seed: int) -> dict[str, Any]:
     """The variant's rates (see the module's docstring)."""
     types = list(STYLES)
     config, defense, dribbler = (
-        HFOConfig.preset(PRESET),
+        HFOConfig.preset(variant.preset),
         variant.the_defense(),
         variant.the_dribbler(),
     )
     slots = min(episodes, SLOTS)
     kinds = torch.arange(len(types)).repeat_interleave(slots)
     common = {"seed": seed, "defense": defense, "mode": "async"}  # async: as the learners play
-    env = make_env(PRESET, kinds.numel(), teammates=types, teammate_types=kinds, **common)
+    env = make_env(variant.preset, kinds.numel(), teammates=types, teammate_types=kinds, **common)
     together = play_episodes(env, lone_dribbler(env.actions.names, dribbler), types, episodes)
     alone_config = dataclasses.replace(config, num_offense=1)
-    env = make_env(PRESET, slots * len(types), teammates=types[:1], config=alone_config, **common)
+    env = make_env(
+        variant.preset, slots * len(types), teammates=types[:1], config=alone_config, **common
+    )
     alone = play_episodes(
         env, lone_dribbler(env.actions.names, dribbler), ["alone"], len(types) * episodes
     )
@@ -146,6 +154,7 @@ def run(name: str, episodes: int, seed: int) -> dict[str, Any]:
     result = play(variant, episodes, seed)
     return {
         "variant": name,
+        "preset": variant.preset,
         "episodes_per_type": episodes,
         "seed": seed,
         "seconds": round(time.time() - start),
