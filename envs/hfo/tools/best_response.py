@@ -66,7 +66,14 @@ def play_policy(
     device: str = "cpu",
 ) -> torch.Tensor:
     """Goals scored by a policy with each type: ``[len(teammates)]`` counts of ``episodes``
-    episodes each. ``make_policy(feature_set, num_teammates)`` builds the policy."""
+    episodes each. ``make_policy(feature_set, num_teammates)`` builds the policy.
+
+    It counts each type's first ``episodes`` episodes to end (``counting="first_finished"``),
+    the rule the recorded best-response tables and studies used: it leaves out the longest
+    episodes of each slot, and so reads rates a little low where goals take longer than the
+    other ends (``plastic playstyles`` read 0.008 lower than the cross-play on average, 0.015-0.021
+    for the best limited policies). :func:`~envs.hfo.tools.play_style.play_episodes` counts
+    fixed episodes per slot by default."""
     n_types = len(teammates)
     num_envs = num_envs or min(episodes * n_types, 128 * n_types)
     env = make_env(
@@ -74,7 +81,8 @@ def play_policy(
     )
     env.set_teammate_types(torch.arange(num_envs, device=env.device) % n_types)
     policy = make_policy(env.feature_set, env.actions.num_teammates)
-    return play_episodes(env, policy, [str(t) for t in teammates], episodes).goals
+    names = [str(t) for t in teammates]
+    return play_episodes(env, policy, names, episodes, counting="first_finished").goals
 
 
 @dataclass

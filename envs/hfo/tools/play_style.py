@@ -3,9 +3,8 @@
 :func:`play_episodes` plays a policy in an env whose episodes are spread over teammate types,
 ``episodes`` finished episodes per type, and records per type the goals, the goals the agent
 scored itself (it was the last player with the ball in reach, HFORef's holder, when the ball
-crossed the line) and the agent's decisions by option. Only the episodes that count are counted:
-each type's first ``episodes`` to finish, in batch order, as
-:func:`~envs.hfo.tools.best_response.play_policy` counts them.
+crossed the line) and the agent's decisions by option, of the episodes that count: by default
+a number of consecutive episodes fixed in advance for each environment slot (:data:`COUNTING`).
 
 ``plastic playstyles`` reports it for every policy of a library
 (:mod:`plastic_torch.app.stages.playstyles`).
@@ -22,7 +21,7 @@ from tensordict import TensorDictBase
 from envs.hfo.env import HFOEnv
 from envs.hfo.state import Status
 
-__all__ = ["AGENT", "PlayStyle", "play_episodes"]
+__all__ = ["AGENT", "COUNTING", "PlayStyle", "play_episodes", "slot_quotas"]
 
 #: The ad hoc agent's index among the players (offense player 0).
 AGENT = 0
@@ -84,11 +83,44 @@ class PlayStyle:
         )
 
 
-def play_episodes(env: HFOEnv, policy: Policy, types: list[str], episodes: int) -> PlayStyle:
+#: How :func:`play_episodes` picks the episodes it counts: ``per_slot`` fixes in advance how
+#: many consecutive episodes each environment slot contributes (unbiased); ``first_finished``
+#: counts each type's first episodes to end, in batch order, which leaves the last, longest
+#: episodes of every slot out and so favours short ones (``play_policy``'s rule, which its
+#: recorded tables used).
+COUNTING = ("per_slot", "first_finished")
+
+
+def slot_quotas(kinds: torch.Tensor, n_types: int, episodes: int) -> torch.Tensor:
+    """``[B]`` long: how many consecutive episodes each slot (of type ``kinds[b]``) plays so
+    that every type plays exactly ``episodes``: ``episodes // n`` each for a type's ``n`` slots,
+    one more for its first ``episodes % n`` slots in batch order."""
+    quota = torch.zeros(kinds.shape[0], dtype=torch.long)
+    for t in range(n_types):
+        slots = (kinds == t).nonzero().squeeze(1)
+        n = slots.numel()
+        quota[slots] = episodes // n
+        quota[slots[: episodes % n]] += 1
+    return quota
+
+
+def play_episodes(
+    env: HFOEnv, policy: Policy, types: list[str], episodes: int, counting: str = "per_slot"
+) -> PlayStyle:
     """``episodes`` episodes of ``policy`` with each type (``types`` names the env's teammate
-    list, which ``env.teammate_types`` indexes), from a fresh reset of ``env``."""
+    list, which ``env.teammate_types`` indexes), from a fresh reset of ``env``; ``counting``
+    (of :data:`COUNTING`) picks which episodes count. ``decisions`` are the options the policy
+    asked for (the env's default ``illegal_action = "raise"`` plays those or fails)."""
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: must be >= 1")
+    if counting not in COUNTING:
+        raise ValueError(f"counting = {counting!r}: one of {COUNTING}")
+    if env.config.referee != "hfo":
+        # the early trainer's rules keep no holder once nobody is alone with the ball
+        raise ValueError(
+            f"referee = {env.config.referee!r}: who scored is read from HFORef's holder, so "
+            "play_episodes needs the 'hfo' referee"
+        )
     kinds = env.teammate_types.cpu()  # [B]
     n_types = len(types)
     if int(kinds.max()) >= n_types:
@@ -99,6 +131,8 @@ def play_episodes(env: HFOEnv, policy: Policy, types: list[str], episodes: int) 
     if missing:
         raise ValueError(f"no episode of the env plays with {missing}")
     n_options = env.actions.num_actions
+    quota = slot_quotas(kinds, n_types, episodes)  # [B] (per_slot)
+    slot_played = torch.zeros(kinds.shape[0], dtype=torch.long)  # [B]
     played = torch.zeros(n_types, dtype=torch.long)
     goals = torch.zeros(n_types, dtype=torch.long)
     own_goals = torch.zeros(n_types, dtype=torch.long)
@@ -114,15 +148,19 @@ def play_episodes(env: HFOEnv, policy: Policy, types: list[str], episodes: int) 
         if bool(done.any()):
             goal = out.get("status").reshape(-1).cpu() == Status.GOAL
             own = goal & (env.sim.state.holder.cpu() == AGENT)
-            for t in range(n_types):
-                room = int(episodes - played[t])
-                ended = (done & (kinds == t)).nonzero().squeeze(1)[: max(room, 0)]
-                if ended.numel() == 0:
-                    continue
-                goals[t] += int(goal[ended].sum())
-                own_goals[t] += int(own[ended].sum())
-                decisions[t] += pending[ended].sum(dim=0)
-                played[t] += ended.numel()
+            if counting == "per_slot":
+                counts = done & (slot_played < quota)  # [B]
+            else:
+                counts = torch.zeros_like(done)
+                for t in range(n_types):
+                    room = max(int(episodes - played[t]), 0)
+                    counts[(done & (kinds == t)).nonzero().squeeze(1)[:room]] = True
+            slot_played += done.long()
+            ended = counts.nonzero().squeeze(1)  # [K] the episodes that count
+            played += torch.bincount(kinds[ended], minlength=n_types)
+            goals.index_add_(0, kinds[ended], goal[ended].long())
+            own_goals.index_add_(0, kinds[ended], own[ended].long())
+            decisions.index_add_(0, kinds[ended], pending[ended])
             pending[done] = 0
             td = env.reset(out.set("_reset", out.get("done").clone()))
         else:

@@ -6,16 +6,17 @@ import pytest
 import torch
 
 from envs.hfo.env import make_env
-from envs.hfo.tools.play_style import PlayStyle, play_episodes
+from envs.hfo.tools.play_style import PlayStyle, play_episodes, slot_quotas
 
 TYPES = ["striker", "presser"]
+NAMES = make_env("limited", num_envs=1).actions.names  # the agent's options in limited HFO
 
 
 def fixed_options(on_ball: str, off_ball: str):
     """A policy that takes one option on the ball and one move off it."""
+    names = NAMES
 
     def policy(td):
-        names = env_names()
         has_ball = td.get("has_ball").reshape(-1)
         on, off = names.index(on_ball), names.index(off_ball)
         return td.set("action", torch.where(has_ball, on, off))
@@ -25,20 +26,47 @@ def fixed_options(on_ball: str, off_ball: str):
 
 def solo(td):
     """Chase every loose ball, dribble it to 12 m from the goal line, then shoot."""
-    names = env_names()
+    names = NAMES
     has_ball = td.get("has_ball").reshape(-1)
     near = td.get("observation_raw")[:, 0] > 40.0  # the agent's x, m (the goal line at 52.5)
     on = torch.where(near, names.index("SHOOT"), names.index("LONG_DRIBBLE"))
     return td.set("action", torch.where(has_ball, on, names.index("TO_BALL")))
 
 
-def env_names() -> list[str]:
-    return make_env("limited", num_envs=1).actions.names
-
-
 def play(policy, episodes: int, seed: int = 0) -> PlayStyle:
     env = make_env("limited", num_envs=12, seed=seed, teammates=TYPES)  # types b % 2
     return play_episodes(env, policy, TYPES, episodes)
+
+
+def test_quotas_give_each_type_exactly_its_episodes_in_batch_order():
+    kinds = torch.tensor([0, 1, 0, 1, 0, 1, 1])
+    assert slot_quotas(kinds, 2, 5).tolist() == [2, 2, 2, 1, 1, 1, 1]
+    assert slot_quotas(kinds, 2, 2).tolist() == [1, 1, 1, 1, 0, 0, 0]
+
+
+def test_the_decisions_counted_are_those_of_each_slots_first_episodes():
+    """An independent tally: a wrapper counts each slot's episodes by their first decision
+    (cycle 0) and the decisions of the episodes within the slot's quota."""
+    env = make_env("limited", num_envs=6, seed=3, teammates=TYPES)  # types b % 2
+    kinds = env.teammate_types.cpu()
+    quota = slot_quotas(kinds, 2, 5)  # [2, 2, 2, 2, 1, 1]
+    inner = fixed_options("SHORT_DRIBBLE", "TO_BALL")
+    episode = torch.full((6,), -1)
+    tally = torch.zeros(2, len(NAMES), dtype=torch.long)
+
+    def counting(td):
+        td = inner(td)
+        deciding = td.get("decision").reshape(-1)
+        episode.add_((deciding & (td.get("episode_cycle").reshape(-1) == 0)).long())
+        for b in (deciding & (episode < quota)).nonzero().squeeze(1).tolist():
+            tally[kinds[b], td.get("action")[b]] += 1
+        return td
+
+    style = play_episodes(env, counting, TYPES, 5)
+    assert torch.equal(style.decisions, tally) and int(tally.sum()) > 0
+    # the first-finished rule counts other episodes, the same number of them
+    first = play_episodes(env, inner, TYPES, 5, counting="first_finished")
+    assert ((first.goals >= 0) & (first.goals <= 5)).all()
 
 
 def test_each_type_plays_exactly_its_episodes_and_only_their_decisions_count():
@@ -79,6 +107,11 @@ def test_the_record_reads_back_and_bad_requests_are_named():
         play_episodes(env, fixed_options("SHOOT", "STAY"), TYPES, 0)
     with pytest.raises(ValueError, match="but the env draws from 2"):
         play_episodes(env, fixed_options("SHOOT", "STAY"), ["x"], 1)
+    with pytest.raises(ValueError, match="counting"):
+        play_episodes(env, fixed_options("SHOOT", "STAY"), TYPES, 1, counting="last")
+    paper = make_env("paper_2015", num_envs=4, teammates=TYPES)
+    with pytest.raises(ValueError, match="referee"):
+        play_episodes(paper, fixed_options("SHOOT", "STAY"), TYPES, 1)
     one_type = make_env("limited", num_envs=4, teammates=TYPES, teammate_types=torch.zeros(4))
     with pytest.raises(ValueError, match="presser"):
         play_episodes(one_type, fixed_options("SHOOT", "STAY"), TYPES, 1)
