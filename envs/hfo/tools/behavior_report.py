@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import torch
 
+from envs.hfo.behaviors.defense import DefenseStyle
 from envs.hfo.behaviors.match import PlayedEpisodes, down_one_config, play_scripted
 from envs.hfo.behaviors.offense import STYLES
 from envs.hfo.behaviors.team import ScriptedTeam, TeammateSpec
@@ -152,14 +153,18 @@ def behavior_report(
     device: str = "cpu",
     chunk: int = 4096,
     down_one: bool = False,
+    defense: str | DefenseStyle | None = None,
 ) -> BehaviorReport:
     """Play ``episodes`` episodes of every type (all types share each batch) and summarise.
     With ``down_one``, of the team without role 0, the ad hoc agent's place (Down One: one
-    attacker fewer, playing roles 1, 2, ...)."""
+    attacker fewer, playing roles 1, 2, ...). ``defense``: a :data:`DEFENSES` name or a
+    :class:`DefenseStyle` (default: the preset's, by team size)."""
     config = HFOConfig.preset(preset) if isinstance(preset, str) else preset
     if down_one:
         config = down_one_config(config)
-    team = ScriptedTeam(config, teammates, device=device, first_role=int(down_one))
+    team = ScriptedTeam(
+        config, teammates, device=device, defense=defense, first_role=int(down_one)
+    )
     n_types = len(team.types)
     per_type: list[dict[str, list[torch.Tensor]]] = [{s: [] for s in STATS} for _ in range(n_types)]
     kicks: list[dict[tuple[str, str], list[torch.Tensor]]] = [{} for _ in range(n_types)]

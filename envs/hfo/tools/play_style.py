@@ -7,7 +7,10 @@ crossed the line) and the agent's decisions by option, of the episodes that coun
 a number of consecutive episodes fixed in advance for each environment slot (:data:`COUNTING`).
 
 ``plastic playstyles`` reports it for every policy of a library
-(:mod:`plastic_torch.app.stages.playstyles`).
+(:mod:`plastic_torch.app.stages.playstyles`). :func:`compare_countings` plays the reference
+agents under both countings on the same episodes, to measure what the first-finished rule does::
+
+    python -m envs.hfo.tools.play_style --preset limited --episodes 1000 --seed 0
 """
 
 from __future__ import annotations
@@ -18,10 +21,12 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 
-from envs.hfo.env import HFOEnv
+from envs.hfo.behaviors import STYLES
+from envs.hfo.env import HFOEnv, make_env
+from envs.hfo.reference_agents import HeuristicPolicy, RandomLegalPolicy
 from envs.hfo.state import Status
 
-__all__ = ["AGENT", "COUNTING", "PlayStyle", "play_episodes", "slot_quotas"]
+__all__ = ["AGENT", "COUNTING", "PlayStyle", "compare_countings", "play_episodes", "slot_quotas"]
 
 #: The ad hoc agent's index among the players (offense player 0).
 AGENT = 0
@@ -174,3 +179,63 @@ def play_episodes(
         own_goals,
         decisions,
     )
+
+
+#: Episodes of one type stepped together by :func:`compare_countings`.
+COMPARE_SLOTS = 125
+
+
+def compare_countings(preset: str, episodes: int, seed: int = 0) -> dict[str, dict[str, list]]:
+    """The random and heuristic reference agents with each built-in type, ``episodes`` per type,
+    counted both ways on the same episodes (the same env seed; the random agent's stream
+    restarted): ``{agent: {counting: [goal rate per type]}}``."""
+    types = list(STYLES)
+    kinds = torch.arange(len(types)).repeat_interleave(min(episodes, COMPARE_SLOTS))
+    rates: dict[str, dict[str, list]] = {}
+    for agent in ("random", "heuristic"):
+        rates[agent] = {}
+        for counting in COUNTING:
+            env = make_env(
+                preset,
+                kinds.numel(),
+                seed=seed,
+                teammates=types,
+                teammate_types=kinds,
+                mode="async",
+            )
+            if agent == "random":
+                policy = RandomLegalPolicy(seed)
+            else:
+                policy = HeuristicPolicy(env.feature_set, env.actions.num_teammates)
+            goals = play_episodes(env, policy, types, episodes, counting=counting).goals
+            rates[agent][counting] = (goals.double() / episodes).tolist()
+    return rates
+
+
+def main(argv: list[str] | None = None) -> None:
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description="play_episodes' two countings side by side")
+    parser.add_argument("--preset", default="limited")
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    rates = compare_countings(args.preset, args.episodes, args.seed)
+    for agent, by in rates.items():
+        gap = [a - b for a, b in zip(by["per_slot"], by["first_finished"])]
+        print(
+            f"{agent}: per_slot {sum(by['per_slot']) / len(gap):.4f}, first_finished "
+            f"{sum(by['first_finished']) / len(gap):.4f}, per-type gaps "
+            + " ".join(f"{g:+.3f}" for g in gap)
+        )
+    print(
+        json.dumps(
+            {"preset": args.preset, "episodes": args.episodes, "seed": args.seed, "rates": rates}
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

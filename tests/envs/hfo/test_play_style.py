@@ -115,3 +115,21 @@ def test_the_record_reads_back_and_bad_requests_are_named():
     one_type = make_env("limited", num_envs=4, teammates=TYPES, teammate_types=torch.zeros(4))
     with pytest.raises(ValueError, match="presser"):
         play_episodes(one_type, fixed_options("SHOOT", "STAY"), TYPES, 1)
+
+
+def test_compare_countings_plays_the_same_episodes_both_ways():
+    """Each counting's rates are those of play_episodes on an env of the same seed: the two
+    columns differ only in which of the same episodes count."""
+    from envs.hfo.behaviors import STYLES
+    from envs.hfo.reference_agents import HeuristicPolicy
+    from envs.hfo.tools.play_style import compare_countings
+
+    rates = compare_countings("limited", episodes=2, seed=4)
+    assert set(rates) == {"random", "heuristic"}
+    types = list(STYLES)
+    kinds = torch.arange(len(types)).repeat_interleave(2)
+    for counting in ("per_slot", "first_finished"):
+        env = make_env("limited", 14, seed=4, teammates=types, teammate_types=kinds, mode="async")
+        policy = HeuristicPolicy(env.feature_set, env.actions.num_teammates)
+        goals = play_episodes(env, policy, types, 2, counting=counting).goals
+        assert rates["heuristic"][counting] == (goals.double() / 2).tolist()
