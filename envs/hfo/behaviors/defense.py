@@ -46,6 +46,11 @@ class DefenseStyle:
     """The defense's strength settings."""
 
     dash_power: float = 100.0  # strongest dash the defenders use
+    # strongest dash of a field defender that is not going for the ball (marking, guarding);
+    # None: dash_power. agent2d's Bhv_BasicMove moves to its position at
+    # Strategy::get_normal_dash_power, normally min(stamina_inc_max x recovery x 1.7, 100) =
+    # 76.5, and intercepts at full power (LARG/HFO src/strategy.cpp, src/bhv_basic_move.cpp)
+    position_dash_power: float | None = None
     mark_distance: float = 1.5  # m goal-side of the marked attacker
     double_press: bool = False  # a second defender presses an attacker holding the ball
     goalie_depth: float = 0.1  # fraction of the ball's distance the goalie comes out
@@ -103,8 +108,11 @@ def scripted_defense(
         tolerance.append(torch.where(field_chase, 0.2, 0.7))
     target = torch.cat([targets[0][:, None], *targets[1:]], dim=1)  # [B, n_def, 2]
     tol = torch.cat([tolerance[0][:, None], *tolerance[1:]], dim=1)
+    power = torch.full_like(tol, style.dash_power)
+    if n_def > 1 and style.position_dash_power is not None:
+        power[:, 1:] = torch.where(field_chase, style.dash_power, style.position_dash_power)
     index, action = challenges(state, style, icpt, server)
-    return Plan(target, tol, torch.full_like(tol, style.dash_power), index, action)
+    return Plan(target, tol, power, index, action)
 
 
 #: agent2d's goalie catches a ball in its penalty area shrunk by 1 m on each side (RoleGoalie's

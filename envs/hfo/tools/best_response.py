@@ -69,11 +69,11 @@ def play_policy(
     episodes each. ``make_policy(feature_set, num_teammates)`` builds the policy.
 
     It counts each type's first ``episodes`` episodes to end (``counting="first_finished"``),
-    the rule the recorded best-response tables and studies used: it leaves out the longest
-    episodes of each slot, and so reads rates a little low where goals take longer than the
-    other ends (``plastic playstyles`` read 0.008 lower than the cross-play on average, 0.015-0.021
-    for the best limited policies). :func:`~envs.hfo.tools.play_style.play_episodes` counts
-    fixed episodes per slot by default."""
+    the rule the recorded best-response tables used: it leaves out the last episodes of each
+    slot, and so reads rates a little low (on the same episodes, the reference agents 0.003-0.009
+    lower than per-slot counting: ``python -m envs.hfo.tools.play_style``).
+    :func:`~envs.hfo.tools.play_style.play_episodes` counts fixed episodes per slot by
+    default."""
     n_types = len(teammates)
     num_envs = num_envs or min(episodes * n_types, 128 * n_types)
     env = make_env(

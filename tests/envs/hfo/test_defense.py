@@ -86,3 +86,26 @@ def test_a_catch_beyond_the_rectangle_length_aims_along_its_diagonal():
     cmds = commands_for([50.0, 0.0], [[40.0, 5.0], [51.24, 0.0], [30.0, 20.0]], [0.0, 180.0, 0.0])
     assert int(cmds.kind[0, 1]) == Command.CATCH
     assert abs(abs(float(cmds.angle[0, 1])) - 22.6) < 0.5
+
+
+def test_field_defenders_off_the_ball_dash_at_the_position_power():
+    """agent2d intercepts at full power and moves to its position at get_normal_dash_power:
+    with ``position_dash_power`` the chaser keeps ``dash_power`` and the marker takes the
+    other; without it every defender dashes at ``dash_power``."""
+    from envs.hfo.behaviors.defense import scripted_defense
+    from envs.hfo.params import ServerParams
+    from envs.hfo.skills import intercept
+
+    server = ServerParams()
+    # a loose ball at 30 m; field defender 1 (at 33) is nearest it, field defender 2 far back
+    state = WorldState.from_positions(
+        torch.tensor([[30.0, 0.0]]),
+        torch.tensor([[[20.0, 5.0], [20.0, -5.0], [52.5, 0.0], [33.0, 0.0], [45.0, 10.0]]]),
+        2,
+    )
+    icpt = intercept(state, server)
+    style = dataclasses.replace(DEFENSES["press"], dash_power=100.0, position_dash_power=76.5)
+    plan = scripted_defense(state, style, icpt, server)
+    assert plan.power[0].tolist() == [100.0, 100.0, 76.5]  # goalie, chaser, marker
+    plain = scripted_defense(state, DEFENSES["press"], icpt, server)
+    assert plain.power[0].tolist() == [DEFENSES["press"].dash_power] * 3
