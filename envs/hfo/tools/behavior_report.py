@@ -162,9 +162,7 @@ def behavior_report(
     config = HFOConfig.preset(preset) if isinstance(preset, str) else preset
     if down_one:
         config = down_one_config(config)
-    team = ScriptedTeam(
-        config, teammates, device=device, defense=defense, first_role=int(down_one)
-    )
+    team = ScriptedTeam(config, teammates, device=device, defense=defense, first_role=int(down_one))
     n_types = len(team.types)
     per_type: list[dict[str, list[torch.Tensor]]] = [{s: [] for s in STATS} for _ in range(n_types)]
     kicks: list[dict[tuple[str, str], list[torch.Tensor]]] = [{} for _ in range(n_types)]
