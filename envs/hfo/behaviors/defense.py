@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import torch
 
+from envs.hfo.behaviors.agent2d_formation import defender_homes
 from envs.hfo.geometry import direction_deg, wrap_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
@@ -60,6 +61,20 @@ class DefenseStyle:
     goalie_tackle_prob: float = 0.8  # the same for the goalie (agent2d: 0.8 for both)
     tackle_lead: float = 3.0  # cycles an attacker must be quicker to the ball to call a tackle
     goalie_catches: bool = True  # the goalie catches catchable balls in its area (agent2d's)
+    # how the field defenders move: "mark" (the quickest chases, the others mark attackers
+    # goal-side) or "formation" (agent2d's Bhv_BasicMove: intercept by its rule, else go to the
+    # formation's home position; mark_distance and double_press do nothing then)
+    scheme: str = "mark"
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"DefenseStyle.scheme = {self.scheme!r}: one of {SCHEMES}")
+
+
+SCHEMES = ("mark", "formation")
+#: agent2d's Bhv_BasicMove intercepts when it reaches the ball within this many cycles, or is
+#: the quickest defender and no more than this much slower than the quickest attacker.
+INTERCEPT_CYCLES = 3
 
 
 DEFENSES: dict[str, DefenseStyle] = {
@@ -197,6 +212,8 @@ def _field_defenders(
     server: ServerParams,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Targets ``[B, F, 2]`` and chase flags ``[B, F]`` of the F field defenders."""
+    if style.scheme == "formation":
+        return _formation_defenders(state, icpt, cycles)
     n_off = state.num_offense
     ball = state.ball_pos
     dev = ball.device
@@ -227,6 +244,34 @@ def _field_defenders(
     guard = ball[:, None] + line[:, None] * (0.45 + 0.1 * spare)[..., None]
     target = torch.where(has_mate[..., None], mark, guard)
     target = torch.where(chase[..., None], icpt.point[:, n_off + 1 :], target)
+    return target, chase
+
+
+def _formation_defenders(
+    state: WorldState, icpt: Intercept, cycles: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """agent2d's ``Bhv_BasicMove`` (LARG/HFO src/bhv_basic_move.cpp): a field defender
+    intercepts when it reaches the ball within :data:`INTERCEPT_CYCLES` cycles, or no later
+    than every other defender (the goalie included) and less than :data:`INTERCEPT_CYCLES`
+    cycles after the quickest attacker; otherwise it goes to its home in agent2d's formation
+    (:mod:`~envs.hfo.behaviors.agent2d_formation`). Targets ``[B, F, 2]``, chase ``[B, F]``."""
+    n_off, n_field = state.num_offense, cycles.shape[1]
+    every = icpt.cycles[:, n_off:]  # [B, D] the goalie first
+    opp_min = icpt.cycles[:, :n_off].amin(dim=1, keepdim=True)  # [B, 1]
+    others = torch.stack(
+        [
+            every.scatter(1, torch.full_like(every[:, :1], k + 1, dtype=torch.long), math.inf).amin(
+                1
+            )
+            for k in range(n_field)
+        ],
+        dim=1,
+    )  # [B, F] the quickest other defender
+    chase = (cycles <= INTERCEPT_CYCLES) | (
+        (cycles <= others) & (cycles < opp_min + INTERCEPT_CYCLES)
+    )
+    homes = defender_homes(state.ball_pos, n_field)  # [B, F, 2]
+    target = torch.where(chase[..., None], icpt.point[:, n_off + 1 :], homes)
     return target, chase
 
 
