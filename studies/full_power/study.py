@@ -20,7 +20,9 @@ defense (:class:`DefenseStyle`) and fields of every role of every built-in type
 * with ``space_teams`` > 0, that many random teams of the whole offense space
   (:func:`~envs.hfo.behaviors.offense.style.sample_teams`: conventions and thresholds),
   ``space_episodes`` each, and the :data:`REPLAYED` best of them again on another seed,
-  ``--episodes`` each (the best of a noisy screen reads high; the replay does not).
+  ``--episodes`` each (the best of a noisy screen reads high; the replay does not); the record
+  names them by their index in ``sample_teams(space_teams, torch.Generator().manual_seed(seed +
+  300))``.
 
 and writes one JSON record to ``runs/studies/full_power/<name>.json``. ``--check`` compares a
 record with its line of ``results.jsonl``, number for number::
@@ -160,6 +162,7 @@ def screen_space(
         "screen_mean": round(r.mean().item(), 3),
         "screen_q90": round(r.quantile(0.9).item(), 3),
         "screen_max": round(r.max().item(), 3),
+        "replayed_teams": best,  # indices into sample_teams(screened, seed + 300)
         "replayed": [round(x, 3) for x in replayed],
         "replayed_best": round(max(replayed), 3),
     }
