@@ -12,8 +12,8 @@ defense (:class:`DefenseStyle`) and fields of every role of every built-in type
 
 * the all-scripted teams (``--episodes`` per type) through the behaviour report
   (:func:`~envs.hfo.tools.behavior_report.behavior_report`): over the seven types, the mean
-  scoring rate and end-status mix, passes, dribbles and shots per episode, and where the passes
-  and shots went;
+  scoring rate and end-status mix, passes, dribbles and shots per episode (and each type's),
+  and where the passes and shots went;
 * the all-scripted teams and their Down One again (``--episodes`` per type, on a seed of their
   own), with the share of the out-of-bounds ends whose last player with the ball in reach
   (HFORef's holder) was a defender: a tackle or a defender's kick put the ball out;
@@ -183,8 +183,13 @@ def play(variant: Variant, episodes: int, seed: int) -> dict[str, Any]:
     down_one, _ = rates_by_team(
         down_one_config(config), teams, episodes, seed + 200, defense, first_role=1
     )
+    by_type = {
+        name: {stat: round(t.mean[stat], 3) for stat in STATS}
+        for name, t in zip(STYLES, report.types)
+    }
     record = {
         "skills": skills,
+        "skills_by_type": by_type,
         "kicks": kicks,
         "scripted": {t: round(x, 3) for t, x in zip(STYLES, scripted)},
         "scripted_mean": round(sum(scripted) / len(scripted), 3),
@@ -218,7 +223,15 @@ def run(name: str, episodes: int, seed: int) -> dict[str, Any]:
     }
 
 
-NUMBERS = ("skills", "kicks", "scripted", "down_one", "out_of_bounds_by_defense", "space")
+NUMBERS = (
+    "skills",
+    "skills_by_type",
+    "kicks",
+    "scripted",
+    "down_one",
+    "out_of_bounds_by_defense",
+    "space",
+)
 
 
 def differences(record: dict[str, Any]) -> list[str]:
