@@ -96,7 +96,14 @@ def provenance(exp: ExperimentConfig, stage: str, env_version: str) -> dict[str,
         "packages": _versions(),
         "device": exp.device,
         "torch_threads": torch.get_num_threads(),
-        "machine": {"cpu": _cpu(), "cores": os.cpu_count(), "platform": platform.platform()},
+        "machine": {
+            "cpu": _cpu(),
+            "cores": os.cpu_count(),
+            "platform": platform.platform(),
+            # the vector instructions torch's CPU kernels use: float sums, and so seeded runs,
+            # can differ between capabilities
+            "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        },
         "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 

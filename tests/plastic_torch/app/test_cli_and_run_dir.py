@@ -126,6 +126,9 @@ def test_a_stage_records_its_config_and_provenance(tmp_path):
     assert json.loads(json.dumps(config_document(load_experiment(again)))) == saved["config"]
     for key in ("git_describe", "git_dirty", "command", "device", "torch_threads", "machine"):
         assert key in saved
+    import torch
+
+    assert saved["machine"]["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     assert saved["wall_s"] >= 0 and saved["peak_memory_mb"] > 0
     with pytest.raises(RuntimeError), run.stage(exp, "evaluate", "v9"):
         raise RuntimeError("boom")
