@@ -5,9 +5,12 @@ position its formation gives for the ball's position (``Bhv_BasicMove``, LARG/HF
 src/bhv_basic_move.cpp). A formation is a file of sample ball positions with every player's
 position at each; librcsc's ``FormationDT`` triangulates the sample ball positions (Delaunay)
 and interpolates linearly inside the triangle that holds the ball. The team picks a file by the
-situation (``Strategy::updateSituation``, src/strategy.cpp), but the base team's normal,
-defense and offense formations are one file (LARG/HFO bin/teams/base/config/formations-dt/),
-copied here as ``agent2d/formation.conf`` (MIT licence, Barrett and Hausknecht 2015).
+situation (``Strategy::updateSituation``, src/strategy.cpp), but the base team's play-on
+formations (normal, defense, offense) are one file (LARG/HFO
+bin/teams/base/config/formations-dt/; set plays have others), copied here unchanged as
+``agent2d/formation.conf``: agent2d's data, under the GNU GPL v3 or later (``agent2d/NOTICE.md``).
+agent2d also keeps homes behind the offside line (``Strategy::updatePosition``); of HFO's
+defenders only the sixth and later field players' homes reach it, and that clip is left out.
 
 The file is in agent2d's frame (its own goal at x = -52.5). HFO's defense defends the goal at
 x = +52.5 here, so the frame is turned half a turn: ``(x, y) -> (-x, -y)``. HFO gives its
@@ -62,7 +65,9 @@ def read_formation(path: Path = FORMATION_FILE) -> tuple[torch.Tensor, torch.Ten
 
 def delaunay(points: torch.Tensor) -> torch.Tensor:
     """The Delaunay triangles ``[T, 3]`` (indices) of 2-D ``points`` ``[N, 2]`` (Bowyer-Watson,
-    from a super-triangle; ties of cocircular points broken by insertion order)."""
+    from a super-triangle; a point within 1e-9 of a circumcircle counts as outside it, so which
+    diagonal a cocircular quad gets is left to rounding; the file's homes come out left-right
+    symmetric all the same, as a test checks)."""
     pts = [tuple(map(float, p)) for p in points.tolist()]
     n = len(pts)
     lo = [min(p[i] for p in pts) for i in (0, 1)]

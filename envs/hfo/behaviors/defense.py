@@ -73,7 +73,7 @@ class DefenseStyle:
 
 SCHEMES = ("mark", "formation")
 #: agent2d's Bhv_BasicMove intercepts when it reaches the ball within this many cycles, or is
-#: the quickest defender and no more than this much slower than the quickest attacker.
+#: the quickest defender and less than this many cycles slower than the quickest attacker.
 INTERCEPT_CYCLES = 3
 
 
@@ -120,7 +120,13 @@ def scripted_defense(
     if n_def > 1:
         field_targets, field_chase = _field_defenders(state, style, icpt, cycles[:, 1:], server)
         targets.append(field_targets)
-        tolerance.append(torch.where(field_chase, 0.2, 0.7))
+        # agent2d stops within max(1, 0.1 x its distance to the ball) of its formation home
+        if style.scheme == "formation":
+            near = vec_norm(state.player_pos[:, n_off + 1 :] - ball[:, None])  # [B, F]
+            home_tol = (0.1 * near).clamp_min(1.0)
+        else:
+            home_tol = torch.full_like(field_targets[..., 0], 0.7)
+        tolerance.append(torch.where(field_chase, 0.2, home_tol))
     target = torch.cat([targets[0][:, None], *targets[1:]], dim=1)  # [B, n_def, 2]
     tol = torch.cat([tolerance[0][:, None], *tolerance[1:]], dim=1)
     power = torch.full_like(tol, style.dash_power)
@@ -213,7 +219,7 @@ def _field_defenders(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Targets ``[B, F, 2]`` and chase flags ``[B, F]`` of the F field defenders."""
     if style.scheme == "formation":
-        return _formation_defenders(state, icpt, cycles)
+        return _formation_defenders(state, icpt, cycles, server)
     n_off = state.num_offense
     ball = state.ball_pos
     dev = ball.device
@@ -248,31 +254,33 @@ def _field_defenders(
 
 
 def _formation_defenders(
-    state: WorldState, icpt: Intercept, cycles: torch.Tensor
+    state: WorldState, icpt: Intercept, cycles: torch.Tensor, server: ServerParams
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """agent2d's ``Bhv_BasicMove`` (LARG/HFO src/bhv_basic_move.cpp): a field defender
     intercepts when it reaches the ball within :data:`INTERCEPT_CYCLES` cycles, or no later
     than every other defender (the goalie included) and less than :data:`INTERCEPT_CYCLES`
     cycles after the quickest attacker; otherwise it goes to its home in agent2d's formation
-    (:mod:`~envs.hfo.behaviors.agent2d_formation`). Targets ``[B, F, 2]``, chase ``[B, F]``."""
+    (:mod:`~envs.hfo.behaviors.agent2d_formation`) for the ball where it will be when the
+    quickest player reaches it (its inertia point: ``Strategy::updatePosition``). Targets
+    ``[B, F, 2]``, chase ``[B, F]``."""
     n_off, n_field = state.num_offense, cycles.shape[1]
-    every = icpt.cycles[:, n_off:]  # [B, D] the goalie first
+    defender_cycles = icpt.cycles[:, n_off:]  # [B, D] the goalie first
     opp_min = icpt.cycles[:, :n_off].amin(dim=1, keepdim=True)  # [B, 1]
-    others = torch.stack(
-        [
-            every.scatter(1, torch.full_like(every[:, :1], k + 1, dtype=torch.long), math.inf).amin(
-                1
-            )
-            for k in range(n_field)
-        ],
-        dim=1,
-    )  # [B, F] the quickest other defender
+    others = _quickest_other(defender_cycles)[:, 1:]  # [B, F]
     chase = (cycles <= INTERCEPT_CYCLES) | (
         (cycles <= others) & (cycles < opp_min + INTERCEPT_CYCLES)
     )
-    homes = defender_homes(state.ball_pos, n_field)  # [B, F, 2]
+    step = icpt.cycles.amin(dim=1, keepdim=True)  # [B, 1] the quickest player's cycles
+    ahead = (1.0 - server.ball_decay**step) / (1.0 - server.ball_decay)  # [B, 1]
+    homes = defender_homes(state.ball_pos + state.ball_vel * ahead, n_field)  # [B, F, 2]
     target = torch.where(chase[..., None], icpt.point[:, n_off + 1 :], homes)
     return target, chase
+
+
+def _quickest_other(cycles: torch.Tensor) -> torch.Tensor:
+    """``[B, D]`` -> ``[B, D]``: for each column the least of the other columns (inf if none)."""
+    eye = torch.eye(cycles.shape[1], dtype=torch.bool, device=cycles.device)
+    return cycles[:, None, :].masked_fill(eye, math.inf).amin(dim=2)
 
 
 def defense_from_name(name: str) -> DefenseStyle:

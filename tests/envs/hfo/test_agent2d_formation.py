@@ -108,3 +108,68 @@ def test_a_defender_within_three_cycles_of_the_ball_intercepts_even_if_not_the_q
 def test_an_unknown_scheme_is_named():
     with pytest.raises(ValueError, match="scheme = 'zone'"):
         DefenseStyle(scheme="zone")
+
+
+def test_the_homes_mirror_with_the_ball():
+    """The file is left-right symmetric (unums 2 <-> 3 and 4 <-> 5): so are the homes."""
+    g = torch.Generator().manual_seed(1)
+    balls = torch.rand(500, 2, generator=g) * torch.tensor([52.0, 68.0]) - torch.tensor([0.0, 34.0])
+    homes = formation.defender_homes(balls, 4)
+    mirrored = formation.defender_homes(balls * torch.tensor([1.0, -1.0]), 4)
+    mirrored = mirrored[:, [1, 0, 3, 2]] * torch.tensor([1.0, -1.0])
+    assert (homes - mirrored).norm(dim=-1).max() < 1e-3
+
+
+def test_the_quickest_defender_intercepts_only_if_less_than_three_cycles_behind():
+    """The second rule: the quickest defender (goalie included) more than 3 cycles from the
+    ball goes for it when the quickest attacker is less than 3 cycles ahead of it."""
+    server = ServerParams()
+
+    def plan_for(attacker_x):
+        # a loose ball at (30, 0); field defender 1 about 8 m away, the others far
+        players = [[attacker_x, 0.0], [52.0, 0.0], [38.0, 0.0], [45.0, 20.0], [45.0, -20.0]]
+        state, plan = formation_plan([30.0, 0.0], players)
+        return intercept(state, server), plan
+
+    icpt, plan = plan_for(24.0)  # the attacker a little nearer the ball than the defender
+    c = icpt.cycles[0]
+    assert c[2] > 3 and c[2] <= c[1:].min() and c[2] < c[0] + 3
+    assert torch.allclose(plan.target[0, 1], icpt.point[0, 2]) and plan.power[0, 1] == 100.0
+    icpt, plan = plan_for(28.0)  # the attacker much nearer: the defender goes home
+    c = icpt.cycles[0]
+    assert c[2] >= c[0] + 3
+    assert plan.power[0, 1] == 76.5 and not torch.allclose(plan.target[0, 1], icpt.point[0, 2])
+
+
+def test_a_quicker_goalie_keeps_the_field_defender_home():
+    # a loose ball at (48, 0) beside the goalie; field defender 1 4.5 m away: it is beaten by
+    # the goalie and is more than 3 cycles out, so it holds its home
+    players = [[30.0, 0.0], [49.0, 0.0], [43.5, 0.0], [40.0, 20.0], [40.0, -20.0]]
+    state, plan = formation_plan([48.0, 0.0], players)
+    c = intercept(state, ServerParams()).cycles[0]
+    assert c[1] < c[2] and c[2] > 3
+    assert plan.power[0, 1] == 76.5
+
+
+def test_homes_follow_the_ball_to_where_the_quickest_player_meets_it():
+    """Strategy::updatePosition looks the formation up at the ball's inertia point after the
+    quickest player's cycles, not at the ball."""
+    players = [[10.0, 0.0], [52.0, 0.0], [45.0, 20.0], [45.0, -20.0], [50.0, 30.0]]
+    server = ServerParams()
+    state = WorldState.from_positions(
+        torch.tensor([[20.0, 0.0]]),
+        torch.tensor([players]),
+        1,
+        ball_vel=torch.tensor([[2.0, 0.0]]),
+    )
+    style = dataclasses.replace(
+        DEFENSES["zonal"], scheme="formation", dash_power=100.0, position_dash_power=76.5
+    )
+    icpt = intercept(state, server)
+    plan = scripted_defense(state, style, icpt, server)
+    k = icpt.cycles[0].min()
+    ahead = state.ball_pos + state.ball_vel * (1 - server.ball_decay**k) / (1 - server.ball_decay)
+    home_rows = plan.power[0, 1:] == 76.5
+    assert bool(home_rows.any()) and k > 0
+    homes = formation.defender_homes(ahead, 3)[0]
+    assert torch.allclose(plan.target[0, 1:][home_rows], homes[home_rows])
