@@ -2,9 +2,9 @@
 full-power study.
 
 The defenses were calibrated by slowing the defenders (``press`` dashes at 94, ``zonal`` at 82),
-and a lone dribbler beats them (``studies/lone_dribbler``); agent2d's defenders intercept and
-mark at full power (LARG/HFO ``src/bhv_basic_move.cpp``). At full power the scripted teams fall
-below the calibration ranges. This study asks what ends their attacks there, and whether any
+and a lone dribbler beats them (``studies/lone_dribbler``); agent2d's defenders intercept at
+full power and go to their formation homes at 76.5 (LARG/HFO ``src/bhv_basic_move.cpp``). At
+full power the scripted teams fall below the calibration ranges. This study asks what ends their attacks there, and whether any
 setting of the offense's parameter space reaches the ranges. Each variant
 (``variants/<name>.toml``) names a preset (full HFO by default), sets fields of the preset's
 defense (:class:`DefenseStyle`) and fields of every role of every built-in type
@@ -15,12 +15,13 @@ defense (:class:`DefenseStyle`) and fields of every role of every built-in type
   scoring rate and end-status mix, passes, dribbles and shots per episode (and each type's),
   and where the passes and shots went;
 * the all-scripted teams and their Down One again (``--episodes`` per type, on a seed of their
-  own), with the share of the out-of-bounds ends whose last player with the ball in reach
-  (HFORef's holder) was a defender: a tackle or a defender's kick put the ball out;
+  own), with the share of the out-of-bounds ends whose last player within kickable reach
+  (HFORef's holder) was a defender (a tackle from further out leaves the attacker the holder);
 * with ``space_teams`` > 0, that many random teams of the whole offense space
   (:func:`~envs.hfo.behaviors.offense.style.sample_teams`: conventions and thresholds),
   ``space_episodes`` each, and the :data:`REPLAYED` best of them again on another seed,
-  ``--episodes`` each (the best of a noisy screen reads high; the replay does not); the record
+  ``--episodes`` each (the best of a noisy screen reads high; the replays read it again, and
+  their best reads a little high too); the record
   names them by their index in ``sample_teams(space_teams, torch.Generator().manual_seed(seed +
   300))``.
 
