@@ -14,8 +14,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from envs.hfo.behaviors import OffenseStyle, TeamStyle
+from envs.hfo.behaviors import DEFENSES, DefenseStyle, OffenseStyle, TeamStyle
+from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
+from envs.hfo.params import HFOConfig
 
 Record = dict[str, Any]
 
@@ -31,6 +33,29 @@ def with_role_fields(team: TeamStyle, roles: dict, n_roles: int, where: str) -> 
         fields = {**dataclasses.asdict(team.role(r)), **roles.get(str(r), {})}
         styles.append(strict_from_dict(OffenseStyle, fields, f"{where}: roles.{r}"))
     return TeamStyle(tuple(styles))
+
+
+def preset_defense(preset: str, fields: dict) -> DefenseStyle:
+    """The preset's default defense with ``fields`` (:class:`DefenseStyle` fields) set."""
+    name = default_defense(HFOConfig.preset(preset))
+    return strict_from_dict(
+        DefenseStyle, {**dataclasses.asdict(DEFENSES[name]), **fields}, "defense"
+    )
+
+
+def recorded_differences(recorded: Path, record: Record, numbers: tuple[str, ...]) -> list[str]:
+    """Where ``record`` differs in ``numbers`` from the line of ``recorded`` (JSON lines) with
+    its variant, episodes per type and seed (empty: identical numbers)."""
+    key = (record["variant"], record["episodes_per_type"], record["seed"])
+    for line in recorded.read_text().splitlines() if recorded.exists() else []:
+        old = json.loads(line)
+        if (old["variant"], old["episodes_per_type"], old["seed"]) == key:
+            return [
+                f"{k}: {old.get(k)} != {record.get(k)}"
+                for k in numbers
+                if old.get(k) != record.get(k)
+            ]
+    return [f"no recorded line for {record['variant']} with these episodes and seed"]
 
 
 def study_parser(description: str, episodes: int, episodes_help: str, out: Path):

@@ -4,8 +4,9 @@ full-power study.
 The defenses were calibrated by slowing the defenders (``press`` dashes at 94, ``zonal`` at 82),
 and a lone dribbler beats them (``studies/lone_dribbler``); agent2d's defenders intercept at
 full power and go to their formation homes at 76.5 (LARG/HFO ``src/bhv_basic_move.cpp``). At
-full power the scripted teams fall below the calibration ranges. This study asks what ends their attacks there, and whether any
-setting of the offense's parameter space reaches the ranges. Each variant
+full power the scripted teams fall below the calibration ranges. This study asks what ends
+their attacks there, and whether any setting of the offense's parameter space reaches the
+ranges. Each variant
 (``variants/<name>.toml``) names a preset (full HFO by default), sets fields of the preset's
 defense (:class:`DefenseStyle`) and fields of every role of every built-in type
 (:class:`OffenseStyle`), then plays
@@ -45,7 +46,6 @@ A variant file::
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,15 +53,21 @@ from typing import Any
 
 import torch
 
-from envs.hfo.behaviors import DEFENSES, STYLES, DefenseStyle, OffenseStyle, TeamStyle
+from envs.hfo.behaviors import STYLES, DefenseStyle, OffenseStyle, TeamStyle
 from envs.hfo.behaviors.match import down_one_config, play_scripted
 from envs.hfo.behaviors.offense.style import MAX_ROLES, sample_teams
-from envs.hfo.behaviors.team import ScriptedTeam, default_defense
+from envs.hfo.behaviors.team import ScriptedTeam
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.state import Status
 from envs.hfo.tools.behavior_report import behavior_report
-from studies.variant_runner import json_report, run_variants, study_parser
+from studies.variant_runner import (
+    json_report,
+    preset_defense,
+    recorded_differences,
+    run_variants,
+    study_parser,
+)
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
@@ -107,9 +113,7 @@ class Variant:
         return variant
 
     def the_defense(self) -> DefenseStyle:
-        name = default_defense(HFOConfig.preset(self.preset))
-        fields = {**dataclasses.asdict(DEFENSES[name]), **self.defense}
-        return strict_from_dict(DefenseStyle, fields, "defense")
+        return preset_defense(self.preset, self.defense)
 
     def teams(self) -> list[TeamStyle]:
         """The built-in types with the variant's offense fields in every role."""
@@ -237,16 +241,7 @@ NUMBERS = (
 
 def differences(record: dict[str, Any]) -> list[str]:
     """Where ``record`` differs from its recorded line (empty: identical numbers)."""
-    key = (record["variant"], record["episodes_per_type"], record["seed"])
-    for line in RECORDED.read_text().splitlines():
-        old = json.loads(line)
-        if (old["variant"], old["episodes_per_type"], old["seed"]) == key:
-            return [
-                f"{k}: {old.get(k)} != {record.get(k)}"
-                for k in NUMBERS
-                if old.get(k) != record.get(k)
-            ]
-    return [f"no recorded line for {record['variant']} with these episodes and seed"]
+    return recorded_differences(RECORDED, record, NUMBERS)
 
 
 def main() -> None:

@@ -33,7 +33,6 @@ A variant file::
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,14 +40,19 @@ from typing import Any
 
 import torch
 
-from envs.hfo.behaviors import DEFENSES, STYLES, DefenseStyle, play_scripted
+from envs.hfo.behaviors import STYLES, DefenseStyle, play_scripted
 from envs.hfo.behaviors.match import down_one_config
-from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig, load_toml
 from envs.hfo.tools.play_style import play_episodes
-from studies.variant_runner import json_report, run_variants, study_parser
+from studies.variant_runner import (
+    json_report,
+    preset_defense,
+    recorded_differences,
+    run_variants,
+    study_parser,
+)
 
 HERE = Path(__file__).resolve().parent
 VARIANTS = HERE / "variants"
@@ -88,9 +92,7 @@ class Variant:
         return strict_from_dict(Dribbler, self.dribbler, "dribbler")
 
     def the_defense(self) -> DefenseStyle:
-        name = default_defense(HFOConfig.preset(self.preset))
-        fields = {**dataclasses.asdict(DEFENSES[name]), **self.defense}
-        return strict_from_dict(DefenseStyle, fields, "defense")
+        return preset_defense(self.preset, self.defense)
 
 
 def lone_dribbler(names: list[str], dribbler: Dribbler):
@@ -167,12 +169,7 @@ NUMBERS = ("alone", "with_types", "own_share", "scripted", "down_one")
 
 def differences(record: dict[str, Any]) -> list[str]:
     """Where ``record`` differs from its recorded line (empty: identical numbers)."""
-    key = (record["variant"], record["episodes_per_type"], record["seed"])
-    for line in RECORDED.read_text().splitlines():
-        old = json.loads(line)
-        if (old["variant"], old["episodes_per_type"], old["seed"]) == key:
-            return [f"{k}: {old[k]} != {record[k]}" for k in NUMBERS if old[k] != record[k]]
-    return [f"no recorded line for {record['variant']} with these episodes and seed"]
+    return recorded_differences(RECORDED, record, NUMBERS)
 
 
 def main() -> None:
