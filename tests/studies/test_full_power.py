@@ -54,6 +54,10 @@ def test_the_offense_fields_go_into_every_role_of_every_type_and_bad_ones_are_na
         for r in range(MAX_ROLES):
             assert team.role(r).no_passes == 1.0 and team.role(r).shoot_range == 25.0
             assert team.role(r).chase == original.role(r).chase  # the rest kept
+    plain = module.Variant("as built").teams()  # no fields: the built-in types, role for role
+    assert all(
+        t.role(r) == o.role(r) for t, o in zip(plain, STYLES.values()) for r in range(MAX_ROLES)
+    )
     with pytest.raises(ConfigError, match="shoot_rnage"):
         module.Variant("typo", offense={"shoot_rnage": 25.0}).teams()
 
