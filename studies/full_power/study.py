@@ -164,6 +164,7 @@ def screen_space(
     replayed, _ = rates_by_team(config, [teams[i] for i in best], episodes, seed + 1, defense)
     return {
         "screened": variant.space_teams,
+        "screen_rates": [round(x, 3) for x in screened],  # every screened team's rate
         "screen_mean": round(r.mean().item(), 3),
         "screen_q90": round(r.quantile(0.9).item(), 3),
         "screen_max": round(r.max().item(), 3),
