@@ -77,3 +77,25 @@ def test_an_unknown_variant_is_named(tmp_path, run_study):
 def test_the_study_patches_no_source():
     text = STUDY.read_text()
     assert all(word not in text for word in ("inspect", "exec(", "getsource", "setattr"))
+
+
+def test_space_fields_finds_the_field_that_sets_the_rate(tmp_path):
+    """A made-up screen whose rates fall with role 1's dribble length: that field comes first,
+    with r = -1."""
+    import torch
+
+    from envs.hfo.behaviors.offense.style import sample_teams
+
+    spec = importlib.util.spec_from_file_location("space_fields", STUDY.parent / "space_fields.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    teams = sample_teams(40, torch.Generator().manual_seed(5 + module.SPACE_SEED))
+    rates = [0.5 - 0.03 * t.role(1).dribble_length for t in teams]
+    record = {"variant": "made_up", "seed": 5, "space": {"screen_rates": rates}}
+    path = tmp_path / "results.jsonl"
+    path.write_text(json.dumps(record) + "\n")
+    lines = module.report("made_up", path)
+    assert lines[1] == "role 1 dribble_length: r = -1.00"
+    assert any(line.startswith("role 0 chase: ") for line in lines)
+    with pytest.raises(SystemExit, match="no screen rates"):
+        module.report("other", path)
