@@ -10,6 +10,7 @@ import argparse
 import dataclasses
 import json
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from typing import Any
 from envs.hfo.behaviors import DEFENSES, DefenseStyle, OffenseStyle, TeamStyle
 from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
-from envs.hfo.params import HFOConfig
+from envs.hfo.params import HFOConfig, load_toml
 
 Record = dict[str, Any]
 
@@ -33,6 +34,38 @@ def with_role_fields(team: TeamStyle, roles: dict, n_roles: int, where: str) -> 
         fields = {**dataclasses.asdict(team.role(r)), **roles.get(str(r), {})}
         styles.append(strict_from_dict(OffenseStyle, fields, f"{where}: roles.{r}"))
     return TeamStyle(tuple(styles))
+
+
+def load_preset_variant(cls: type, folder: Path, name: str, presets: tuple[str, ...]):
+    """``folder/<name>.toml`` as a ``cls`` dataclass whose ``preset`` field is one of
+    ``presets``; a ConfigError naming the file otherwise."""
+    path = folder / f"{name}.toml"
+    variant = strict_from_dict(cls, load_toml(path), str(path))
+    if variant.preset not in presets:
+        raise ConfigError(f"[{path}] preset {variant.preset!r}: one of {presets}")
+    return variant
+
+
+def variant_names(folder: Path) -> list[str]:
+    """Every variant of a study: the stems of ``folder/*.toml``, sorted."""
+    return sorted(p.stem for p in folder.glob("*.toml"))
+
+
+def timed_record(
+    name: str, preset: str, episodes: int, seed: int, play: Callable[[], Record]
+) -> Record:
+    """A variant's record: its name, preset, episodes per type, seed, the seconds ``play()``
+    took, then what it returned."""
+    start = time.time()
+    result = play()
+    return {
+        "variant": name,
+        "preset": preset,
+        "episodes_per_type": episodes,
+        "seed": seed,
+        "seconds": round(time.time() - start),
+        **result,
+    }
 
 
 def preset_defense(preset: str, fields: dict) -> DefenseStyle:

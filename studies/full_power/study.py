@@ -46,7 +46,6 @@ A variant file::
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,15 +57,18 @@ from envs.hfo.behaviors.match import down_one_config, play_scripted
 from envs.hfo.behaviors.offense.style import MAX_ROLES, sample_teams
 from envs.hfo.behaviors.team import ScriptedTeam
 from envs.hfo.config_util import ConfigError, strict_from_dict
-from envs.hfo.params import HFOConfig, load_toml
+from envs.hfo.params import HFOConfig
 from envs.hfo.state import Status
 from envs.hfo.tools.behavior_report import behavior_report
 from studies.variant_runner import (
     json_report,
+    load_preset_variant,
     preset_defense,
     recorded_differences,
     run_variants,
     study_parser,
+    timed_record,
+    variant_names,
 )
 
 HERE = Path(__file__).resolve().parent
@@ -103,12 +105,9 @@ class Variant:
 
     @classmethod
     def load(cls, name: str) -> Variant:
-        path = VARIANTS / f"{name}.toml"
-        variant = strict_from_dict(cls, load_toml(path), str(path))
-        if variant.preset not in PRESETS:
-            raise ConfigError(f"[{path}] preset {variant.preset!r}: one of {PRESETS}")
+        variant = load_preset_variant(cls, VARIANTS, name, PRESETS)
         if variant.space_teams < 0 or variant.space_episodes < 1:
-            raise ConfigError(f"[{path}] space_teams >= 0 and space_episodes >= 1")
+            raise ConfigError(f"[{VARIANTS / name}.toml] space_teams >= 0 and space_episodes >= 1")
         variant.teams()  # unknown offense fields are named here
         return variant
 
@@ -217,16 +216,7 @@ def _mean_defined(report, kind: str, end: str) -> float | None:
 def run(name: str, episodes: int, seed: int) -> dict[str, Any]:
     """The record of one variant."""
     variant = Variant.load(name)
-    start = time.time()
-    result = play(variant, episodes, seed)
-    return {
-        "variant": name,
-        "preset": variant.preset,
-        "episodes_per_type": episodes,
-        "seed": seed,
-        "seconds": round(time.time() - start),
-        **result,
-    }
+    return timed_record(name, variant.preset, episodes, seed, lambda: play(variant, episodes, seed))
 
 
 NUMBERS = (
@@ -249,8 +239,7 @@ def main() -> None:
     parser = study_parser(__doc__.splitlines()[0], 1000, "per teammate type", OUT)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    every = sorted(p.stem for p in VARIANTS.glob("*.toml"))
-    run_variants(parser, args, every, run, differences, json_report)
+    run_variants(parser, args, variant_names(VARIANTS), run, differences, json_report)
 
 
 if __name__ == "__main__":

@@ -33,7 +33,6 @@ A variant file::
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,16 +41,19 @@ import torch
 
 from envs.hfo.behaviors import STYLES, DefenseStyle, play_scripted
 from envs.hfo.behaviors.match import down_one_config
-from envs.hfo.config_util import ConfigError, strict_from_dict
+from envs.hfo.config_util import strict_from_dict
 from envs.hfo.env import make_env
-from envs.hfo.params import HFOConfig, load_toml
+from envs.hfo.params import HFOConfig
 from envs.hfo.tools.play_style import play_episodes
 from studies.variant_runner import (
     json_report,
+    load_preset_variant,
     preset_defense,
     recorded_differences,
     run_variants,
     study_parser,
+    timed_record,
+    variant_names,
 )
 
 HERE = Path(__file__).resolve().parent
@@ -82,11 +84,7 @@ class Variant:
 
     @classmethod
     def load(cls, name: str) -> Variant:
-        path = VARIANTS / f"{name}.toml"
-        variant = strict_from_dict(cls, load_toml(path), str(path))
-        if variant.preset not in PRESETS:
-            raise ConfigError(f"[{path}] preset {variant.preset!r}: one of {PRESETS}")
-        return variant
+        return load_preset_variant(cls, VARIANTS, name, PRESETS)
 
     def the_dribbler(self) -> Dribbler:
         return strict_from_dict(Dribbler, self.dribbler, "dribbler")
@@ -152,16 +150,7 @@ def play(variant: Variant, episodes: int, seed: int) -> dict[str, Any]:
 def run(name: str, episodes: int, seed: int) -> dict[str, Any]:
     """The record of one variant."""
     variant = Variant.load(name)
-    start = time.time()
-    result = play(variant, episodes, seed)
-    return {
-        "variant": name,
-        "preset": variant.preset,
-        "episodes_per_type": episodes,
-        "seed": seed,
-        "seconds": round(time.time() - start),
-        **result,
-    }
+    return timed_record(name, variant.preset, episodes, seed, lambda: play(variant, episodes, seed))
 
 
 NUMBERS = ("alone", "with_types", "own_share", "scripted", "down_one")
@@ -175,8 +164,7 @@ def differences(record: dict[str, Any]) -> list[str]:
 def main() -> None:
     parser = study_parser(__doc__.splitlines()[0], 1000, "per teammate type", OUT)
     args = parser.parse_args()
-    every = sorted(p.stem for p in VARIANTS.glob("*.toml"))
-    run_variants(parser, args, every, run, differences, json_report)
+    run_variants(parser, args, variant_names(VARIANTS), run, differences, json_report)
 
 
 if __name__ == "__main__":
