@@ -7,7 +7,8 @@
   catches a ball within ``catchable area - 0.05`` m inside its penalty area (less 1 m a side)
   when no catch ban runs (agent2d ``RoleGoalie::execute``), and otherwise tackles as the field
   defenders do with its own threshold (agent2d ``Bhv_GoalieBasicMove``: ``Bhv_BasicTackle(0.8,
-  90)``).
+  90)``). With ``goalie_scheme = "agent2d"`` it stands and charges as agent2d's goalie does
+  instead (:mod:`~envs.hfo.behaviors.agent2d_goalie`).
 * **Field defenders** -- the defender quickest to the ball chases it (two chase with
   ``double_press`` when an attacker holds the ball); the others mark the most dangerous attackers
   (nearest the goal first), ``mark_distance`` m goal-side of them; a defender left without an
@@ -32,6 +33,7 @@ from dataclasses import dataclass
 import torch
 
 from envs.hfo.behaviors.agent2d_formation import defender_homes
+from envs.hfo.behaviors.agent2d_goalie import goalie_plan
 from envs.hfo.geometry import direction_deg, wrap_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
@@ -65,13 +67,23 @@ class DefenseStyle:
     # goal-side) or "formation" (agent2d's Bhv_BasicMove: intercept by its rule, else go to the
     # formation's home position; mark_distance and double_press do nothing then)
     scheme: str = "mark"
+    # how the goalie moves: "guard" (between the ball and the goal centre, goalie_depth x the
+    # ball's distance out; it charges by goalie_courage) or "agent2d" (agent2d's
+    # Bhv_GoalieBasicMove and Bhv_GoalieChaseBall, envs/hfo/behaviors/agent2d_goalie.py; the
+    # goalie_depth, goalie_max_out and goalie_courage fields do nothing then)
+    goalie_scheme: str = "guard"
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
             raise ValueError(f"DefenseStyle.scheme = {self.scheme!r}: one of {SCHEMES}")
+        if self.goalie_scheme not in GOALIE_SCHEMES:
+            raise ValueError(
+                f"DefenseStyle.goalie_scheme = {self.goalie_scheme!r}: one of {GOALIE_SCHEMES}"
+            )
 
 
 SCHEMES = ("mark", "formation")
+GOALIE_SCHEMES = ("guard", "agent2d")
 #: agent2d's Bhv_BasicMove intercepts when it reaches the ball within this many cycles, or is
 #: the quickest defender and less than this many cycles slower than the quickest attacker.
 INTERCEPT_CYCLES = 3
@@ -105,17 +117,20 @@ def scripted_defense(
     cycles = icpt.cycles[:, n_off:]  # [B, n_def]
     attacker_cycles = icpt.cycles[:, :n_off].amin(dim=1)  # [B]
 
-    # goalie: between ball and goal, charging balls it gets to first
-    to_ball = ball - goal
-    out = (style.goalie_depth * vec_norm(to_ball)).clamp(1.0, style.goalie_max_out)
-    guard = goal + to_ball / vec_norm(to_ball).clamp_min(1e-6)[:, None] * out[:, None]
-    point = icpt.point[:, n_off]
-    in_box = (point[:, 0] > server.goal_line_x - server.penalty_area_length) & (
-        point[:, 1].abs() < server.penalty_area_width / 2
-    )
-    charge = in_box & (cycles[:, 0] <= attacker_cycles + style.goalie_courage)
-    targets = [torch.where(charge[:, None], point, guard)]
-    tolerance = [torch.where(charge, 0.2, 0.5)]
+    if style.goalie_scheme == "agent2d":
+        goalie_target, goalie_tol, goalie_power = goalie_plan(state, icpt, server, style.dash_power)
+    else:  # between ball and goal, charging balls it gets to first
+        to_ball = ball - goal
+        out = (style.goalie_depth * vec_norm(to_ball)).clamp(1.0, style.goalie_max_out)
+        guard = goal + to_ball / vec_norm(to_ball).clamp_min(1e-6)[:, None] * out[:, None]
+        point = icpt.point[:, n_off]
+        in_box = (point[:, 0] > server.goal_line_x - server.penalty_area_length) & (
+            point[:, 1].abs() < server.penalty_area_width / 2
+        )
+        charge = in_box & (cycles[:, 0] <= attacker_cycles + style.goalie_courage)
+        goalie_target = torch.where(charge[:, None], point, guard)
+        goalie_tol, goalie_power = torch.where(charge, 0.2, 0.5), None
+    targets, tolerance = [goalie_target], [goalie_tol]
 
     if n_def > 1:
         field_targets, field_chase = _field_defenders(state, style, icpt, cycles[:, 1:], server)
@@ -130,6 +145,8 @@ def scripted_defense(
     target = torch.cat([targets[0][:, None], *targets[1:]], dim=1)  # [B, n_def, 2]
     tol = torch.cat([tolerance[0][:, None], *tolerance[1:]], dim=1)
     power = torch.full_like(tol, style.dash_power)
+    if goalie_power is not None:
+        power[:, 0] = goalie_power
     if n_def > 1 and style.position_dash_power is not None:
         power[:, 1:] = torch.where(field_chase, style.dash_power, style.position_dash_power)
     index, action = challenges(state, style, icpt, server)
