@@ -18,6 +18,7 @@ from typing import Any
 from envs.hfo.behaviors import DEFENSES, DefenseStyle, OffenseStyle, TeamStyle
 from envs.hfo.behaviors.team import default_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
+from envs.hfo.env import ENV_VERSION
 from envs.hfo.params import HFOConfig, load_toml
 
 Record = dict[str, Any]
@@ -54,12 +55,13 @@ def variant_names(folder: Path) -> list[str]:
 def timed_record(
     name: str, preset: str, episodes: int, seed: int, play: Callable[[], Record]
 ) -> Record:
-    """A variant's record: its name, preset, episodes per type, seed, the seconds ``play()``
-    took, then what it returned."""
+    """A variant's record: its name, the env version, preset, episodes per type, seed, the
+    seconds ``play()`` took, then what it returned."""
     start = time.time()
     result = play()
     return {
         "variant": name,
+        "env_version": ENV_VERSION,
         "preset": preset,
         "episodes_per_type": episodes,
         "seed": seed,
@@ -78,17 +80,24 @@ def preset_defense(preset: str, fields: dict) -> DefenseStyle:
 
 def recorded_differences(recorded: Path, record: Record, numbers: tuple[str, ...]) -> list[str]:
     """Where ``record`` differs in ``numbers`` from the line of ``recorded`` (JSON lines) with
-    its variant, episodes per type and seed (empty: identical numbers)."""
-    key = (record["variant"], record["episodes_per_type"], record["seed"])
+    its variant, env version, episodes per type and seed (empty: identical numbers). Lines
+    recorded before records named their env version match none."""
+
+    def key(r: Record) -> tuple:
+        return (r["variant"], r.get("env_version"), r["episodes_per_type"], r["seed"])
+
     for line in recorded.read_text().splitlines() if recorded.exists() else []:
         old = json.loads(line)
-        if (old["variant"], old["episodes_per_type"], old["seed"]) == key:
+        if key(old) == key(record):
             return [
                 f"{k}: {old.get(k)} != {record.get(k)}"
                 for k in numbers
                 if old.get(k) != record.get(k)
             ]
-    return [f"no recorded line for {record['variant']} with these episodes and seed"]
+    return [
+        f"no recorded line for {record['variant']} under env {record.get('env_version')} with "
+        "these episodes and seed"
+    ]
 
 
 def study_parser(description: str, episodes: int, episodes_help: str, out: Path):

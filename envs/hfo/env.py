@@ -130,6 +130,15 @@ Version History:
       and 1 only, plays as in v7. Down One plays the team without role 0 (it dropped the last
       role). Same physics, observations, actions and rewards; data and libraries of v7 are
       refused.
+    * v9: agent2d's goalie (issues 19 and 21). Both defense presets field HFO's goalie, agent2d's
+      ``Bhv_GoalieBasicMove`` and ``Bhv_GoalieChaseBall`` (:mod:`envs.hfo.behaviors.agent2d_goalie`:
+      2.7 m off its line on the line from the ball to 7 m behind the goal centre, charging by
+      agent2d's chase rule), instead of a goalie of this project's own that stood on the
+      ball-goal line and charged more readily; ``goalie_scheme = "guard"`` keeps that one. With
+      it a lone dribbler scored about as much as a whole scripted team (limited HFO 0.396 alone
+      against 0.379); now 0.328 against 0.413 (``studies/lone_dribbler``). Recalibrated by dash
+      power alone: ``press`` 88 (v5-v8 94), ``zonal`` 75 (82). Same physics, observations,
+      actions and rewards; data and libraries of v8 are refused.
 """
 
 from __future__ import annotations
@@ -153,7 +162,7 @@ from envs.hfo.state import Status, WorldState
 
 __all__ = ["HFOEnv", "make_env", "merge_reset_rows"]
 
-ENV_VERSION = "v8"
+ENV_VERSION = "v9"
 _DONE_KEYS = ("done", "terminated", "truncated")
 GOAL_REWARD = 1000.0
 LOSS_REWARD = -1000.0

@@ -1,14 +1,14 @@
 """Scripted defense: a goalie and field defenders, in two presets like the paper's.
 
-* **Goalie** -- stands between the ball and the goal centre, ``goalie_depth`` x the ball's
-  distance out from the goal (at least 1 m, at most ``goalie_max_out``); charges the ball when it
-  can reach it no later than the quickest attacker (+ ``goalie_courage`` cycles) inside the
-  penalty area. It captures the ball as soon as it is within reach (the referee's rule). It
-  catches a ball within ``catchable area - 0.05`` m inside its penalty area (less 1 m a side)
-  when no catch ban runs (agent2d ``RoleGoalie::execute``), and otherwise tackles as the field
-  defenders do with its own threshold (agent2d ``Bhv_GoalieBasicMove``: ``Bhv_BasicTackle(0.8,
-  90)``). With ``goalie_scheme = "agent2d"`` it stands and charges as agent2d's goalie does
-  instead (:mod:`~envs.hfo.behaviors.agent2d_goalie`).
+* **Goalie** -- by ``goalie_scheme``: ``"agent2d"`` (both presets) stands and charges as
+  agent2d's goalie does (:mod:`~envs.hfo.behaviors.agent2d_goalie`); ``"guard"`` stands between
+  the ball and the goal centre, ``goalie_depth`` x the ball's distance out from the goal (at
+  least 1 m, at most ``goalie_max_out``), and charges the ball when it can reach it no later
+  than the quickest attacker (+ ``goalie_courage`` cycles) inside the penalty area. Either
+  captures the ball as soon as it is within reach (the referee's rule). It catches a ball
+  within ``catchable area - 0.05`` m inside its penalty area (less 1 m a side) when no catch
+  ban runs (agent2d ``RoleGoalie::execute``), and otherwise tackles as the field defenders do
+  with its own threshold (agent2d ``Bhv_GoalieBasicMove``: ``Bhv_BasicTackle(0.8, 90)``).
 * **Field defenders** -- the defender quickest to the ball chases it (two chase with
   ``double_press`` when an attacker holds the ball); the others mark the most dangerous attackers
   (nearest the goal first), ``mark_distance`` m goal-side of them; a defender left without an
@@ -20,8 +20,9 @@
   other defender, or the ball is rolling into the goal past it. It tackles the ball away from the
   goal (agent2d's ``TackleGenerator`` scores many directions; this one is the simple version).
 
-Presets: ``press`` (limited HFO; the paper's helios defense: tight marking, a courageous goalie)
-and ``zonal`` (full HFO; the paper's agent2d defense: looser marking, a second presser).
+Presets: ``press`` (limited HFO; the paper's helios defense: tight marking) and ``zonal`` (full
+HFO; the paper's agent2d defense: looser marking, a second presser), both with agent2d's goalie
+(HFO's; env v9, before it the ``guard`` goalie).
 """
 
 from __future__ import annotations
@@ -90,15 +91,22 @@ INTERCEPT_CYCLES = 3
 
 
 DEFENSES: dict[str, DefenseStyle] = {
-    # env v5 (tackles, the goalie's catch, HFORef's contested-ball rule and timing): calibrated
-    # by dash power alone against the paper's limited rates, all-scripted 2v2 in [0.30, 0.45]
-    # and Down One (1v2) in [0.12, 0.25]: at 94, 0.41 and 0.15 (300 episodes per type, 7
-    # types); 92 (v2-v4's value) gave 0.44 / 0.18, 100 gave 0.31 / 0.07
-    "press": DefenseStyle(dash_power=94.0, mark_distance=1.5, goalie_courage=1.0),
-    # env v5: the full preset's all-scripted 4v5 in [0.28, 0.42]: at 82, 0.32 (3v5 0.33); 80
-    # gave 0.36 (0.40), 85 gave 0.26 (0.29), 100 gave 0.08 (0.06); v2-v4 used 75
+    # env v9: agent2d's goalie (HFO's goalie is agent2d's RoleGoalie), calibrated by dash power
+    # alone against the paper's limited rates, all-scripted 2v2 in [0.30, 0.45] and Down One
+    # (1v2) in [0.12, 0.25]: at 88, 0.408 and 0.150 (600 episodes per type, 7 types); 86 gave
+    # 0.444 / 0.154, 90 0.371 / 0.126, 92 0.354 / 0.102, 94 (v5-v8's value, with their goalie)
+    # 0.332 / 0.092
+    "press": DefenseStyle(
+        dash_power=88.0, mark_distance=1.5, goalie_courage=1.0, goalie_scheme="agent2d"
+    ),
+    # env v9: the full preset's all-scripted 4v5 in [0.28, 0.42] and 3v5 below it: at 75, 0.348
+    # (3v5 0.255); 72 gave 0.388 (0.313), 78 0.283 (0.206); v5-v8 used 82 with their goalie
     "zonal": DefenseStyle(
-        dash_power=82.0, mark_distance=2.5, double_press=True, goalie_courage=0.0
+        dash_power=75.0,
+        mark_distance=2.5,
+        double_press=True,
+        goalie_courage=0.0,
+        goalie_scheme="agent2d",
     ),
 }
 

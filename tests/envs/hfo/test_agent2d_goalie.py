@@ -129,7 +129,8 @@ def test_it_saves_stamina_when_the_ball_is_far_and_runs_when_it_is_in_the_box():
 
 
 def test_the_defense_scheme_plays_it_in_the_goalie_column():
-    style = dataclasses.replace(DEFENSES["press"], goalie_scheme="agent2d")
+    assert all(d.goalie_scheme == "agent2d" for d in DEFENSES.values())  # HFO's goalie
+    style = DEFENSES["press"]
     players = [[39.5, 10.0], [20.0, 0.0], [51.0, 0.0], [45.0, 5.0]]
     state = state_of([40.0, 10.0], players, num_offense=2)
     icpt = intercept(state, SERVER)
@@ -137,7 +138,7 @@ def test_the_defense_scheme_plays_it_in_the_goalie_column():
     expected = goalie.basic_move_point(state, icpt, SERVER)[0]
     assert torch.allclose(plan.target[0, 0], expected)
     assert plan.power[0, 0].item() <= style.dash_power  # capped at the defense's power
-    guard = scripted_defense(state, DEFENSES["press"], icpt, SERVER)
+    guard = scripted_defense(state, dataclasses.replace(style, goalie_scheme="guard"), icpt, SERVER)
     assert not torch.allclose(guard.target[0, 0], expected)  # the default goalie stands elsewhere
     assert torch.equal(guard.target[0, 1:], plan.target[0, 1:])  # the field defenders as before
 

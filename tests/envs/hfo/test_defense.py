@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
 import torch
 
 from envs.hfo.behaviors.defense import DEFENSES
@@ -106,6 +107,9 @@ def test_field_defenders_off_the_ball_dash_at_the_position_power():
     icpt = intercept(state, server)
     style = dataclasses.replace(DEFENSES["press"], dash_power=100.0, position_dash_power=76.5)
     plan = scripted_defense(state, style, icpt, server)
-    assert plan.power[0].tolist() == [100.0, 100.0, 76.5]  # goalie, chaser, marker
+    assert plan.power[0, 1:].tolist() == [100.0, 76.5]  # the chaser, the marker
     plain = scripted_defense(state, DEFENSES["press"], icpt, server)
-    assert plain.power[0].tolist() == [DEFENSES["press"].dash_power] * 3
+    assert plain.power[0, 1:].tolist() == [DEFENSES["press"].dash_power] * 2
+    # agent2d's goalie with the ball 22.5 m out (agent2d's x = -30, no attacker within 3 cycles
+    # of it) runs at 60 % of full power
+    assert plan.power[0, 0].item() == pytest.approx(60.0)

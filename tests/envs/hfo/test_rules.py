@@ -243,9 +243,9 @@ def test_the_env_refuses_libraries_of_an_older_version_naming_both():
     from envs.hfo.env import ENV_VERSION
     from plastic_torch.library import LibraryError, LibraryMeta, PolicyLibrary
 
-    assert ENV_VERSION == "v8"
-    lib = PolicyLibrary(LibraryMeta("paper", 8, 11, 1, "limited", {"env_version": "v7"}))
-    with pytest.raises(LibraryError, match=r"env v7; this code is env v8"):
+    assert ENV_VERSION == "v9"
+    lib = PolicyLibrary(LibraryMeta("paper", 8, 11, 1, "limited", {"env_version": "v8"}))
+    with pytest.raises(LibraryError, match=r"env v8; this code is env v9"):
         lib.check_env_version(ENV_VERSION)
 
 
@@ -256,6 +256,6 @@ def test_the_env_refuses_data_of_an_older_version_naming_both(tmp_path):
     from plastic_torch.collect import CollectConfig, load_transitions, write_shard
 
     config = CollectConfig(episodes=10, num_envs=4, shard_episodes=10, frames_per_batch=4)
-    write_shard(tmp_path, config, 0, TensorDict({"x": torch.arange(3.0)}, [3]), env_version="v7")
-    with pytest.raises(ValueError, match=r"collected by env v7; this code is env v8"):
+    write_shard(tmp_path, config, 0, TensorDict({"x": torch.arange(3.0)}, [3]), env_version="v8")
+    with pytest.raises(ValueError, match=r"collected by env v8; this code is env v9"):
         load_transitions(tmp_path, ENV_VERSION)
