@@ -221,8 +221,8 @@ def test_full_hfo_passes_reach_their_receivers():
 def test_down_one_scores_below_the_whole_team(preset, per_type, gap):
     """Down One (the teammates without role 0, the agent's place) against the whole team of
     the same types: the paper's Down One is below every team with the agent (issue 19's
-    target: 3v5 at least 0.03 below 4v5). Env v8, seed 0, 2,000 episodes per type, means over
-    the types: limited 1v2 0.142 against 2v2 0.370; full 3v5 0.241 against 4v5 0.311."""
+    target: 3v5 at least 0.03 below 4v5). Env v9, seed 0, 2,000 episodes per type, means over
+    the types: limited 1v2 0.141 against 2v2 0.406; full 3v5 0.266 against 4v5 0.337."""
     base = HFOConfig.preset(preset)
     down = HFOConfig.preset(preset, num_offense=base.num_offense - 1)
     types = torch.arange(7 * per_type) % 7
