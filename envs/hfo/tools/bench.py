@@ -41,6 +41,7 @@ __all__ = [
     "register_scenario",
     "run_record",
     "run_suite",
+    "scripted_scenario",
 ]
 
 #: A scenario: (batch_size, device, seed) -> a step function returning
@@ -83,14 +84,15 @@ def _cycle_stepper(sim: HFOSimulator, advance: Callable[[], object]):
     return step
 
 
-def _scripted(preset: str) -> Scenario:
-    """Every player scripted; the seven teammate types spread over the batch."""
+def scripted_scenario(preset: str, defense=None) -> Scenario:
+    """Every player scripted; the seven teammate types spread over the batch; ``defense``: a
+    :class:`~envs.hfo.behaviors.DefenseStyle` (default: the preset's)."""
 
     def build(batch_size: int, device: str, seed: int):
         from envs.hfo.behaviors import STYLES, ScriptedMatch, ScriptedTeam
 
         config = HFOConfig.preset(preset)
-        team = ScriptedTeam(config, tuple(STYLES), device=device)
+        team = ScriptedTeam(config, tuple(STYLES), defense=defense, device=device)
         types = torch.arange(batch_size, device=device) % len(STYLES)
         match = ScriptedMatch(config, team, types, batch_size, device=device, seed=seed)
         return _cycle_stepper(match.sim, match.step)
@@ -130,8 +132,8 @@ def _env_stepper(env, policy: Callable):
 
 SCENARIOS["sim/limited/random_commands"] = _random_commands("limited")
 SCENARIOS["sim/full/random_commands"] = _random_commands("full")
-SCENARIOS["sim/limited/scripted"] = _scripted("limited")
-SCENARIOS["sim/full/scripted"] = _scripted("full")
+SCENARIOS["sim/limited/scripted"] = scripted_scenario("limited")
+SCENARIOS["sim/full/scripted"] = scripted_scenario("full")
 SCENARIOS["env/limited/random_actions"] = _env_random_actions("limited", "async")
 SCENARIOS["env/full/random_actions"] = _env_random_actions("full", "async")
 SCENARIOS["env/limited/random_actions_sync"] = _env_random_actions("limited", "sync")

@@ -1,0 +1,68 @@
+"""What a defense setting costs: ``sim/<preset>/scripted`` against the same all-scripted match
+with some :class:`~envs.hfo.behaviors.DefenseStyle` fields of the preset's defense changed,
+alternately in one process (``envs.hfo.tools.bench.compare_records``: the ratio is the preset's
+cycles/s over the changed defense's). Usage::
+
+    PYTHONPATH=. python scripts/bench_defense.py goalie_scheme=guard [--presets limited full]
+        [--num-envs 4096] [--rounds 12] [--seconds 2]
+
+Values are parsed as TOML values (``dash_power=100.0``, ``goalie_scheme="guard"`` or bare
+``goalie_scheme=guard`` for a string).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+import tomllib
+import torch
+
+from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle
+from envs.hfo.behaviors.team import default_defense
+from envs.hfo.config_util import strict_from_dict
+from envs.hfo.params import HFOConfig
+from envs.hfo.tools import bench
+
+
+def parse_fields(pairs: list[str]) -> dict:
+    fields = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep:
+            raise SystemExit(f"{pair!r}: expected FIELD=VALUE")
+        try:
+            fields[key] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            fields[key] = text  # a bare string
+    return fields
+
+
+def changed_defense(preset: str, fields: dict) -> DefenseStyle:
+    """The preset's defense with ``fields`` set."""
+    base = dataclasses.asdict(DEFENSES[default_defense(HFOConfig.preset(preset))])
+    return strict_from_dict(DefenseStyle, {**base, **fields}, "defense")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("fields", nargs="+", help="FIELD=VALUE of DefenseStyle")
+    parser.add_argument("--presets", nargs="+", default=["limited", "full"])
+    parser.add_argument("--num-envs", type=int, default=4096)
+    parser.add_argument("--rounds", type=int, default=12)
+    parser.add_argument("--seconds", type=float, default=2.0)
+    args = parser.parse_args()
+    fields = parse_fields(args.fields)
+    torch.set_num_threads(1)
+    for preset in args.presets:
+        name = f"sim/{preset}/scripted_changed"
+        bench.SCENARIOS[name] = bench.scripted_scenario(preset, changed_defense(preset, fields))
+        result = bench.compare_records(
+            f"sim/{preset}/scripted", name, args.num_envs, rounds=args.rounds, seconds=args.seconds
+        )
+        print(json.dumps({"fields": fields, **dataclasses.asdict(result)}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
