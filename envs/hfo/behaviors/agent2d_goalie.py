@@ -17,15 +17,30 @@ are the defense's :func:`~envs.hfo.behaviors.defense.challenges`; this module is
   ``Bhv_GoalieChaseBall::is_ball_chase_situation``): a ball about to be within 8 m of its goal
   unless an attacker gets there much sooner, a shot it reaches first (:func:`shot_moving`), or
   an intercept point inside its penalty area that no attacker is much nearer to. It then
-  intercepts at full power (``Body_Intercept``).
+  intercepts (``Body_Intercept``).
 * **How hard it runs to its point** (:func:`basic_dash_power`,
   ``Bhv_GoalieBasicMove::getBasicDashPower``): full power when more than 3 m off its depth or
   the ball is in its penalty area's middle, else about the stamina it recovers per cycle.
 
-Left out: the goalie's body turns (agent2d faces it sideways to shuffle along its line and turns
-to face a deep cross); the chase's defend-line branch for balls that pass it outside its area
-(it intercepts instead). agent2d's frame has the own goal at x = -52.5; here the goalie defends
-the goal at x = +``goal_line_x``, so every x of the source is a depth ``goal_line_x - x`` here.
+Where this departs from agent2d (env v9 plays it so; each changes episodes, so a fix is a new env
+version):
+
+* the goalie heads for its whole point; agent2d's turns its body sideways to shuffle along its
+  line, and corrects its depth only when no attacker has the ball and none reaches it within 4
+  cycles, or the ball is 18 m or more away (``doCorrectX``);
+* the block rule holds the goalie's depth whenever it applies; agent2d's moves to the block
+  point only while the goalie is off it in y (by ``max(0.5, 0.08 x`` its distance to the ball),
+  ``doGoToMovePoint``) and otherwise runs back to its line at full power, and it looks at the
+  deep-cross and stop-at-point branches first (``doPrepareDeepCross``, ``doStopAtMovePoint``);
+* :func:`shot_moving` leaves out the source's test that the ball moves at least about 6 deg
+  off parallel to the goal line (``ball_line.getB() > 0.1``), beside its ``|vx| >= 0.1``;
+* the chase's defend-line branch for balls that pass it outside its area: it intercepts
+  instead;
+* every power is capped at the defense's ``dash_power`` (88 in ``press``, 75 in ``zonal``), as
+  the old goalie's was; agent2d's goalie runs at up to 100.
+
+agent2d's frame has the own goal at x = -52.5; here the goalie defends the goal at x =
++``goal_line_x``, so every x of the source is a depth ``goal_line_x - x`` here.
 """
 
 from __future__ import annotations

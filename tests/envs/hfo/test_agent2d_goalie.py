@@ -73,6 +73,8 @@ def test_a_free_ball_is_looked_at_where_it_rolls_to():
 def test_with_an_attacker_on_the_ball_in_front_of_the_goal_it_holds_its_depth():
     # the attacker holds the ball 8 m out: the goalie does not go back to its 2.7 m line but
     # holds its depth (4.5 m out, or 1 m), and no nearer the attacker than 2.5 m goal-side
+    # (agent2d's goes back to its line when, as here, it is level with the block point in y:
+    # a departure the module's docstring lists)
     assert move_point([44.5, 0.0], [[44.0, 0.0], [48.0, 0.0]]) == pytest.approx([48.0, 0.0])
     assert move_point([44.5, 0.0], [[44.0, 0.0], [51.5, 0.0]]) == pytest.approx([51.5, 0.0])
     assert move_point([44.5, 0.0], [[44.0, 0.0], [45.5, 0.0]]) == pytest.approx([46.5, 0.0])
@@ -107,6 +109,16 @@ def test_a_shot_rolling_into_the_goal_is_a_shot_moving():
     # one crossing the line 10 m off the centre (3 m wide of the post) is not
     state = state_of([42.5, 0.0], [[30.0, 0.0], [51.0, 0.0]], ball_vel=(1.5, 1.5))
     assert not bool(goalie.shot_moving(state, SERVER)[0])
+    # from 10 m off the centre, aimed back across the mouth: it crosses the line at y = 1
+    state = state_of([42.5, 10.0], [[30.0, 0.0], [51.0, 0.0]], ball_vel=(1.5, -1.35))
+    assert bool(goalie.shot_moving(state, SERVER)[0])
+    state = state_of([42.5, -10.0], [[30.0, 0.0], [51.0, 0.0]], ball_vel=(1.5, -1.35))
+    assert not bool(goalie.shot_moving(state, SERVER)[0])
+    # a ball at rest 5 m in front of the goal counts; at rest 8 m out it does not
+    state = state_of([47.5, 2.0], [[30.0, 0.0], [51.0, 0.0]])
+    assert bool(goalie.shot_moving(state, SERVER)[0])
+    state = state_of([44.5, 2.0], [[30.0, 0.0], [51.0, 0.0]])
+    assert not bool(goalie.shot_moving(state, SERVER)[0])
 
 
 def power(ball, players, ball_vel=(0.0, 0.0)):
@@ -123,9 +135,31 @@ def test_it_saves_stamina_when_the_ball_is_far_and_runs_when_it_is_in_the_box():
     assert power([40.0, 5.0], [[39.5, 5.0], [49.8, 1.0]]) == SERVER.max_power  # central box
     # level with the penalty area, 18 m wide on the goalie's side: the recovered stamina
     assert power([42.0, 18.0], [[41.5, 18.0], [49.8, 3.0]]) == pytest.approx(inc)
-    # 33 m out, the attacker on the ball: within 3 cycles of it, full power
+    # 33 m out: the recovered stamina; 19.5 m out with the attacker on the ball (within 3
+    # cycles of it): full power
     assert power([19.5, 0.0], [[19.0, 0.0], [49.8, 0.5]]) == pytest.approx(inc)
     assert power([33.0, 0.0], [[32.5, 0.0], [49.8, 0.5]]) == SERVER.max_power
+
+
+def test_between_the_penalty_line_and_x_30_it_runs_by_the_balls_side_and_roll():
+    inc = SERVER.stamina_inc_max
+    # 20 m out, 10 m off the centre, no attacker near: 60 % of full power
+    assert power([32.5, 10.0], [[10.0, 0.0], [49.8, 2.5]]) == pytest.approx(60.0)
+    # the same ball rolling away from the goal (agent2d: towards the opponent side)
+    assert power([32.5, 10.0], [[10.0, 0.0], [49.8, 2.5]], (-1.5, 0.0)) == pytest.approx(inc / 2)
+    # ... rolling towards the goal: still 60 %
+    assert power([32.5, 10.0], [[10.0, 0.0], [49.8, 2.5]], (1.5, 0.0)) == pytest.approx(60.0)
+    # more than 20 m wide: the recovered stamina
+    assert power([32.5, 22.0], [[10.0, 0.0], [49.8, 6.0]]) == pytest.approx(inc)
+    # 23 m out (beyond agent2d's x = -30): the recovered stamina, not 60 %
+    assert power([29.5, 10.0], [[10.0, 0.0], [49.8, 2.5]]) == pytest.approx(inc)
+
+
+def test_level_with_the_penalty_area_it_runs_for_a_ball_on_the_other_side():
+    inc = SERVER.stamina_inc_max
+    # 18 m wide on the goalie's side: the recovered stamina; on the other side: full power
+    assert power([42.0, 18.0], [[41.5, 18.0], [49.8, 3.0]]) == pytest.approx(inc)
+    assert power([42.0, 18.0], [[41.5, 18.0], [49.8, -3.0]]) == SERVER.max_power
 
 
 def test_the_defense_scheme_plays_it_in_the_goalie_column():
