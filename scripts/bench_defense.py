@@ -16,33 +16,11 @@ import argparse
 import dataclasses
 import json
 
-import tomllib
 import torch
 
-from envs.hfo.behaviors.defense import DEFENSES, DefenseStyle
-from envs.hfo.behaviors.team import default_defense
-from envs.hfo.config_util import strict_from_dict
 from envs.hfo.params import HFOConfig
 from envs.hfo.tools import bench
-
-
-def parse_fields(pairs: list[str]) -> dict:
-    fields = {}
-    for pair in pairs:
-        key, sep, text = pair.partition("=")
-        if not sep:
-            raise SystemExit(f"{pair!r}: expected FIELD=VALUE")
-        try:
-            fields[key] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            fields[key] = text  # a bare string
-    return fields
-
-
-def changed_defense(preset: str, fields: dict) -> DefenseStyle:
-    """The preset's defense with ``fields`` set."""
-    base = dataclasses.asdict(DEFENSES[default_defense(HFOConfig.preset(preset))])
-    return strict_from_dict(DefenseStyle, {**base, **fields}, "defense")
+from envs.hfo.tools.calibrate import parse_fields, preset_defense
 
 
 def main() -> None:
@@ -57,7 +35,8 @@ def main() -> None:
     torch.set_num_threads(1)
     for preset in args.presets:
         name = f"sim/{preset}/scripted_changed"
-        bench.SCENARIOS[name] = bench.scripted_scenario(preset, changed_defense(preset, fields))
+        defense = preset_defense(HFOConfig.preset(preset), fields)
+        bench.SCENARIOS[name] = bench.scripted_scenario(preset, defense)
         result = bench.compare_records(
             f"sim/{preset}/scripted", name, args.num_envs, rounds=args.rounds, seconds=args.seconds
         )

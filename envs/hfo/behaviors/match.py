@@ -170,14 +170,25 @@ def play_scripted(
 
 
 def goal_rates_with_down_one(
-    config: HFOConfig, teammates: Sequence[TeammateSpec], episodes: int, seed: int = 0
+    config: HFOConfig,
+    teammates: Sequence[TeammateSpec],
+    episodes: int,
+    seed: int = 0,
+    defense: str | DefenseStyle | None = None,
 ) -> dict[str, list[float]]:
     """Each type's all-scripted goal rate (``"scripted"``) and its Down One's (``"down_one"``,
-    the team without role 0), ``episodes`` each, every type in one batch."""
+    the team without role 0), ``episodes`` each, every type in one batch; ``defense``: as
+    :func:`play_scripted` takes it (default: by team size)."""
     rates = {}
     for key, cfg, first in (("scripted", config, 0), ("down_one", down_one_config(config), 1)):
         played = play_scripted(
-            cfg, teammates, None, episodes * len(teammates), seed=seed, first_role=first
+            cfg,
+            teammates,
+            None,
+            episodes * len(teammates),
+            seed=seed,
+            defense=defense,
+            first_role=first,
         )
         goal = played.scored.float()
         rates[key] = [float(goal[played.type_idx == i].mean()) for i in range(len(teammates))]
