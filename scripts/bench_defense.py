@@ -18,9 +18,10 @@ import json
 
 import torch
 
+from envs.hfo.behaviors.team import preset_defense
 from envs.hfo.params import HFOConfig
 from envs.hfo.tools import bench
-from envs.hfo.tools.calibrate import parse_fields, preset_defense
+from envs.hfo.tools.calibrate import parse_fields
 
 
 def main() -> None:

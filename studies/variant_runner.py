@@ -15,11 +15,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from envs.hfo.behaviors import DEFENSES, DefenseStyle, OffenseStyle, TeamStyle
-from envs.hfo.behaviors.team import default_defense
+from envs.hfo.behaviors import OffenseStyle, TeamStyle
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.env import ENV_VERSION
-from envs.hfo.params import HFOConfig, load_toml
+from envs.hfo.params import load_toml
 
 Record = dict[str, Any]
 
@@ -68,14 +67,6 @@ def timed_record(
         "seconds": round(time.time() - start),
         **result,
     }
-
-
-def preset_defense(preset: str, fields: dict) -> DefenseStyle:
-    """The preset's default defense with ``fields`` (:class:`DefenseStyle` fields) set."""
-    name = default_defense(HFOConfig.preset(preset))
-    return strict_from_dict(
-        DefenseStyle, {**dataclasses.asdict(DEFENSES[name]), **fields}, "defense"
-    )
 
 
 def recorded_differences(recorded: Path, record: Record, numbers: tuple[str, ...]) -> list[str]:

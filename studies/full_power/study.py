@@ -55,7 +55,7 @@ import torch
 from envs.hfo.behaviors import STYLES, DefenseStyle, OffenseStyle, TeamStyle
 from envs.hfo.behaviors.match import down_one_config, play_scripted
 from envs.hfo.behaviors.offense.style import MAX_ROLES, sample_teams
-from envs.hfo.behaviors.team import ScriptedTeam
+from envs.hfo.behaviors.team import ScriptedTeam, preset_defense
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig
 from envs.hfo.state import Status
@@ -63,7 +63,6 @@ from envs.hfo.tools.behavior_report import behavior_report
 from studies.variant_runner import (
     json_report,
     load_preset_variant,
-    preset_defense,
     recorded_differences,
     run_variants,
     study_parser,
@@ -112,7 +111,7 @@ class Variant:
         return variant
 
     def the_defense(self) -> DefenseStyle:
-        return preset_defense(self.preset, self.defense)
+        return preset_defense(HFOConfig.preset(self.preset), self.defense)
 
     def teams(self) -> list[TeamStyle]:
         """The built-in types with the variant's offense fields in every role."""

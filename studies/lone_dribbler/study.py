@@ -41,6 +41,7 @@ import torch
 
 from envs.hfo.behaviors import STYLES, DefenseStyle, play_scripted
 from envs.hfo.behaviors.match import down_one_config
+from envs.hfo.behaviors.team import preset_defense
 from envs.hfo.config_util import strict_from_dict
 from envs.hfo.env import make_env
 from envs.hfo.params import HFOConfig
@@ -48,7 +49,6 @@ from envs.hfo.tools.play_style import play_episodes
 from studies.variant_runner import (
     json_report,
     load_preset_variant,
-    preset_defense,
     recorded_differences,
     run_variants,
     study_parser,
@@ -90,7 +90,7 @@ class Variant:
         return strict_from_dict(Dribbler, self.dribbler, "dribbler")
 
     def the_defense(self) -> DefenseStyle:
-        return preset_defense(self.preset, self.defense)
+        return preset_defense(HFOConfig.preset(self.preset), self.defense)
 
 
 def lone_dribbler(names: list[str], dribbler: Dribbler):

@@ -46,6 +46,7 @@ agent2d's frame has the own goal at x = -52.5; here the goalie defends the goal 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import torch
 
@@ -67,9 +68,21 @@ DANGER_DEPTH = 11.0  # m: doMoveForDangerousState looks at balls this near the g
 CHASE_DEPTH = 8.0  # m: is_ball_chase_situation's very dangerous area
 
 
-def _kickable(state: WorldState, players: slice, server: ServerParams) -> torch.Tensor:  # [B]
-    near = vec_norm(state.player_pos[:, players] - state.ball_pos[:, None])
-    return (near <= server.kickable_area).any(dim=1)
+class _Near(NamedTuple):
+    """Who has the ball in reach, from every player's distance to it (computed once a cycle)."""
+
+    dist: torch.Tensor  # [B, P] m, each player's distance to the ball
+    attacker: torch.Tensor  # [B] bool, an attacker has the ball in kickable reach
+    defender: torch.Tensor  # [B] bool, a field defender has (the goalie not counted)
+    anyone: torch.Tensor  # [B] bool, any player has
+
+
+def _near(state: WorldState, server: ServerParams) -> _Near:
+    n_off = state.num_offense
+    dist = vec_norm(state.player_pos - state.ball_pos[:, None])
+    kick = dist <= server.kickable_area
+    attacker, defender = kick[:, :n_off].any(dim=1), kick[:, n_off + 1 :].any(dim=1)
+    return _Near(dist, attacker, defender, attacker | defender | kick[:, n_off])
 
 
 def _roll(pos: torch.Tensor, vel: torch.Tensor, steps: torch.Tensor, decay: float):
@@ -77,14 +90,16 @@ def _roll(pos: torch.Tensor, vel: torch.Tensor, steps: torch.Tensor, decay: floa
     return pos + vel * ((1.0 - decay**steps) / (1.0 - decay))[:, None]
 
 
-def basic_move_point(state: WorldState, icpt: Intercept, server: ServerParams) -> torch.Tensor:
+def basic_move_point(
+    state: WorldState, icpt: Intercept, server: ServerParams, near: _Near | None = None
+) -> torch.Tensor:
     """``[B, 2]``: where ``Bhv_GoalieBasicMove`` stands (``getTargetPoint``, then the block point
     of ``doMoveForDangerousState``)."""
     n_off, line = state.num_offense, server.goal_line_x
     half = server.goal_half_width
     ball, vel = state.ball_pos, state.ball_vel
-    attacker_kick = _kickable(state, slice(0, n_off), server)
-    defender_kick = _kickable(state, slice(n_off + 1, None), server)
+    near = _near(state, server) if near is None else near
+    attacker_kick, defender_kick = near.attacker, near.defender
     opp_min = icpt.cycles[:, :n_off].amin(dim=1)  # [B]
     mate_min = icpt.cycles[:, n_off + 1 :].amin(dim=1) if state.num_defense > 1 else opp_min
     reach = torch.where(attacker_kick | defender_kick, 0.0, torch.minimum(opp_min, mate_min))
@@ -118,7 +133,7 @@ def basic_move_point(state: WorldState, icpt: Intercept, server: ServerParams) -
     goalie = state.player_pos[:, n_off]
     ahead = ball + vel
     attackers = state.player_pos[:, :n_off]
-    gap, nearest = vec_norm(attackers - ball[:, None]).min(dim=1)  # [B]
+    gap, nearest = near.dist[:, :n_off].min(dim=1)  # [B]
     danger = (
         ((target[:, 0] - goalie[:, 0]).abs() > 0.5)
         & (line - ahead[:, 0] < DANGER_DEPTH)
@@ -131,14 +146,16 @@ def basic_move_point(state: WorldState, icpt: Intercept, server: ServerParams) -
     return torch.where(danger[:, None], block, target)
 
 
-def shot_moving(state: WorldState, server: ServerParams) -> torch.Tensor:  # [B] bool
+def shot_moving(
+    state: WorldState, server: ServerParams, near: _Near | None = None
+) -> torch.Tensor:  # [B] bool
     """``Bhv_GoalieChaseBall::is_ball_shoot_moving``: a free ball rolling into the goal from
     near it (or lying just in front of it)."""
     n_off, line, half = state.num_offense, server.goal_line_x, server.goal_half_width
     ball, vel = state.ball_pos, state.ball_vel
     depth = line - ball[:, 0]
-    free = ~_kickable(state, slice(None), server)
-    near = (vec_norm(ball - state.player_pos[:, n_off]) <= 30.0) & (depth <= 18.0) & free
+    near = _near(state, server) if near is None else near
+    close = (near.dist[:, n_off] <= 30.0) & (depth <= 18.0) & ~near.anyone
     still = vel[:, 0].abs() < 0.1
     resting = (depth < 6.5) & (ball[:, 1].abs() < half + 2.0)
     at_line = ball[:, 1] + vel[:, 1] * (line - ball[:, 0]) / torch.where(still, 1.0, vel[:, 0])
@@ -150,19 +167,20 @@ def shot_moving(state: WorldState, server: ServerParams) -> torch.Tensor:  # [B]
         & (vec_norm(vel) > 0.5)
         & (end_depth < 2.0)
     )
-    return near & torch.where(still, resting, rolling_in)
+    return close & torch.where(still, resting, rolling_in)
 
 
-def chase_situation(state: WorldState, icpt: Intercept, server: ServerParams) -> torch.Tensor:
+def chase_situation(
+    state: WorldState, icpt: Intercept, server: ServerParams, near: _Near | None = None
+) -> torch.Tensor:
     """``[B]`` bool: ``Bhv_GoalieChaseBall::is_ball_chase_situation`` (play on)."""
     n_off, line, half = state.num_offense, server.goal_line_x, server.goal_half_width
     ball = state.ball_pos
     goalie = state.player_pos[:, n_off]
     self_min = icpt.cycles[:, n_off]
     opp_min = icpt.cycles[:, :n_off].amin(dim=1)
-    attacker_kick = _kickable(state, slice(0, n_off), server)
-    defender_kick = _kickable(state, slice(n_off + 1, None), server)
-    ball_dist = vec_norm(ball - goalie)
+    near = _near(state, server) if near is None else near
+    attacker_kick, defender_kick, ball_dist = near.attacker, near.defender, near.dist[:, n_off]
 
     ahead = ball + state.ball_vel
     very_dangerous = (line - ahead[:, 0] < CHASE_DEPTH) & (ahead[:, 1].abs() < half + 3.0)
@@ -180,7 +198,7 @@ def chase_situation(state: WorldState, icpt: Intercept, server: ServerParams) ->
     theirs = vec_norm(state.player_pos[:, :n_off] - point[:, None]).amin(dim=1)
     catchable = in_area & ~ours & (opp_min > self_min - 2) & (theirs >= mine - 2.0)
 
-    shot = shot_moving(state, server) & (self_min < opp_min)
+    shot = shot_moving(state, server, near) & (self_min < opp_min)
     return torch.where(very_dangerous, in_danger, shot | catchable)
 
 
@@ -224,10 +242,10 @@ def goalie_plan(
     a chase situation, else go to the basic move point, stopping within ``max(0.5, 0.1 x`` its
     distance to the ball) (``doStopAtMovePoint``). Powers are capped at ``max_power``."""
     n_off = state.num_offense
-    chase = chase_situation(state, icpt, server)
-    stand = basic_move_point(state, icpt, server)
+    near = _near(state, server)
+    chase = chase_situation(state, icpt, server, near)
+    stand = basic_move_point(state, icpt, server, near)
     target = torch.where(chase[:, None], icpt.point[:, n_off], stand)
-    ball_dist = vec_norm(state.ball_pos - state.player_pos[:, n_off])
-    tolerance = torch.where(chase, 0.2, (0.1 * ball_dist).clamp_min(0.5))
+    tolerance = torch.where(chase, 0.2, (0.1 * near.dist[:, n_off]).clamp_min(0.5))
     power = torch.where(chase, server.max_power, basic_dash_power(state, icpt, stand, server))
     return target, tolerance, power.clamp(max=max_power)

@@ -23,6 +23,7 @@ or name ``"my_package.my_module:MyBehavior"`` (or a registered name) in a config
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Sequence
 
@@ -39,6 +40,7 @@ from envs.hfo.behaviors.offense import (
     role_table,
     style_offense,
 )
+from envs.hfo.config_util import strict_from_dict
 from envs.hfo.params import HFOConfig, ServerParams
 from envs.hfo.skills import Action, AgentPlan, Intercept, Plan, intercept
 from envs.hfo.state import Commands, WorldState
@@ -49,6 +51,7 @@ __all__ = [
     "ScriptedPolicy",
     "ScriptedTeam",
     "default_defense",
+    "preset_defense",
     "register_teammate",
     "resolve_teammate",
 ]
@@ -123,6 +126,13 @@ def resolve_teammate(spec: TeammateSpec) -> Style | OffenseBehavior:
 def default_defense(config: HFOConfig) -> str:
     """The paper used a helios defense in limited HFO and agent2d's in full HFO."""
     return "press" if config.num_defense <= 2 else "zonal"
+
+
+def preset_defense(config: HFOConfig, fields: dict) -> DefenseStyle:
+    """The task's default defense with ``fields`` (:class:`DefenseStyle` fields) set; an unknown
+    field or a bad value is named (a ConfigError)."""
+    base = dataclasses.asdict(DEFENSES[default_defense(config)])
+    return strict_from_dict(DefenseStyle, {**base, **fields}, "defense")
 
 
 class ScriptedTeam:

@@ -9,13 +9,12 @@ The presets' dash powers were set by such sweeps against the paper's rates (limi
 
 ``--field`` picks the swept field (default ``dash_power``); ``--set FIELD=VALUE`` fixes others
 (values as TOML, a bare word as a string). The defense is the preset's
-(:func:`~envs.hfo.behaviors.team.default_defense`) with those fields set.
+with those fields set (:func:`~envs.hfo.behaviors.team.preset_defense`).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from collections.abc import Sequence
@@ -23,20 +22,12 @@ from collections.abc import Sequence
 import tomllib
 import torch
 
-from envs.hfo.behaviors import STYLES, DefenseStyle
-from envs.hfo.behaviors.defense import DEFENSES
+from envs.hfo.behaviors import STYLES
 from envs.hfo.behaviors.match import goal_rates_with_down_one
-from envs.hfo.behaviors.team import default_defense
-from envs.hfo.config_util import strict_from_dict
+from envs.hfo.behaviors.team import preset_defense
 from envs.hfo.params import HFOConfig
 
-__all__ = ["parse_fields", "preset_defense", "sweep"]
-
-
-def preset_defense(config: HFOConfig, fields: dict) -> DefenseStyle:
-    """The preset's defense with ``fields`` set; an unknown field or a bad value is named."""
-    base = dataclasses.asdict(DEFENSES[default_defense(config)])
-    return strict_from_dict(DefenseStyle, {**base, **fields}, "defense")
+__all__ = ["parse_fields", "sweep"]
 
 
 def parse_fields(pairs: Sequence[str]) -> dict:

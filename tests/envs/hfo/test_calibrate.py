@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+from envs.hfo.behaviors.team import preset_defense
 from envs.hfo.config_util import ConfigError
 from envs.hfo.params import HFOConfig
-from envs.hfo.tools.calibrate import parse_fields, preset_defense, sweep
+from envs.hfo.tools.calibrate import parse_fields, sweep
 
 
 def test_a_slower_defense_concedes_more_and_every_rate_is_a_rate():
