@@ -106,8 +106,14 @@ def play_candidates(
     rules: Mapping[str, ResponseRule] | None = None,
 ) -> list[dict]:
     """Every rule (default: the whole family) with each candidate (``episodes`` per cell): a
-    record per candidate with its style, pass convention and column (goal rate by rule)."""
+    record per candidate with its style, pass convention, column (goal rate by rule) and the
+    goal rates of its all-scripted team (``scripted``: :data:`ROLE0` in role 0) and of its
+    Down One (``down_one``)."""
+    from envs.hfo.behaviors.match import goal_rates_with_down_one
+    from envs.hfo.params import HFOConfig
+
     family = rule_family() if rules is None else rules
+    config = HFOConfig.preset(preset)
     records = []
     for start in range(0, len(indices), batch):
         names = []
@@ -119,8 +125,12 @@ def play_candidates(
             names.append(name)
             records.append({"name": name, "style": dataclasses.asdict(style), "conv": convention})
         table = best_response_table(preset, episodes, types=names, responses=family, seed=seed)
+        rates = goal_rates_with_down_one(config, names, episodes, seed)
         for t in range(len(names)):
             records[start + t]["col"] = table.rate[:, t].tolist()
+            records[start + t]["scripted"] = rates["scripted"][t]
+            records[start + t]["down_one"] = rates["down_one"][t]
+        print(f"{len(records)} of {len(indices)} candidates", flush=True)
     return records
 
 
