@@ -52,6 +52,7 @@ __all__ = [
     "candidate",
     "choose_team",
     "conflict_set",
+    "plausible",
     "play_candidates",
     "play_supports",
     "support_pool",
@@ -261,12 +262,18 @@ def play_supports(
 PLAUSIBLE = (0.15, 0.55)  # the all-scripted goal rates a team may have (issue 20's range)
 
 
+def plausible(records: Sequence[dict], bounds: tuple[float, float] = PLAUSIBLE) -> list[dict]:
+    """The records whose all-scripted goal rate (``"scripted"``) lies within ``bounds``;
+    a record without one is kept."""
+    low, high = bounds
+    return [r for r in records if low <= r.get("scripted", low) <= high]
+
+
 def choose_team(records: Sequence[dict], restarts: int = 300) -> tuple[float, list[dict]]:
     """Records of :func:`play_supports` -> ``(score, one record per type)``: the best set of a
     grouped :func:`conflict_set` (a group per type) over the plausible teams (all-scripted goal
     rate within :data:`PLAUSIBLE`)."""
-    low, high = PLAUSIBLE
-    ok = [r for r in records if low <= r["scripted"] <= high]
+    ok = plausible(records)
     types = sorted({r["type"] for r in ok})
     cols = torch.tensor([r["col"] for r in ok])
     groups = [types.index(r["type"]) for r in ok]
@@ -290,6 +297,11 @@ def main() -> None:
     parser.add_argument("--preset", default="limited")
     parser.add_argument("--json", help="write the candidates' columns here")
     parser.add_argument("--select", nargs="+", help="columns files: print the best sets")
+    parser.add_argument(
+        "--plausible",
+        default=f"{PLAUSIBLE[0]}:{PLAUSIBLE[1]}",
+        help="with --select: 'low:high', the all-scripted goal rates a candidate may have",
+    )
     parser.add_argument(
         "--supports", help="'start:stop' or 'i,j,k': play support_pool(these) in roles 2-3"
     )
@@ -317,6 +329,11 @@ def main() -> None:
         for path in args.select:
             with open(path) as f:
                 records += json.load(f)["results"]
+        bounds = tuple(float(x) for x in args.plausible.split(":"))
+        kept = plausible(records, bounds)
+        if len(kept) < len(records):
+            print(f"{len(records) - len(kept)} candidates outside {bounds} all-scripted: dropped")
+        records = kept
         rules = list(rule_family())
         cols = torch.tensor([r["col"] for r in records])
         optima = conflict_set(cols)
@@ -327,7 +344,8 @@ def main() -> None:
             best = int(cols[i].argmax())
             print(
                 f"  {records[i]['name']:14s} {records[i]['conv']:10s} {rules[best]:36s} "
-                f"{float(cols[i, best]):.3f}  margin {m:+.3f}"
+                f"{float(cols[i, best]):.3f}  margin {m:+.3f}  "
+                f"all-scripted {records[i].get('scripted', math.nan):.3f}"
             )
         shortlist = Counter(i for _, c in optima[:30] for i in c).most_common(20)
         print(

@@ -17,6 +17,7 @@ from envs.hfo.tools.zoo_search import (
     candidate,
     choose_team,
     conflict_set,
+    plausible,
     play_candidates,
     play_supports,
     support_pool,
@@ -69,6 +70,13 @@ def test_candidates_play_every_rule_given():
     assert record["name"] == "candidate3" and len(record["col"]) == 2
     assert all(0.0 <= x <= 1.0 for x in record["col"])
     assert record["style"] == dataclasses.asdict(candidate(3)[0])
+    assert record["scripted"] in (0.0, 0.5, 1.0) and record["down_one"] in (0.0, 0.5, 1.0)
+
+
+def test_only_candidates_of_plausible_all_scripted_rates_are_kept():
+    records = [{"name": "a", "scripted": 0.10}, {"name": "b", "scripted": 0.30}, {"name": "c"}]
+    assert [r["name"] for r in plausible(records)] == ["b", "c"]
+    assert [r["name"] for r in plausible(records, (0.05, 0.2))] == ["a", "c"]
 
 
 def test_each_built_in_type_is_its_candidate_field_for_field():
