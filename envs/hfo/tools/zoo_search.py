@@ -313,7 +313,8 @@ def main() -> None:
         "--shortlist", help="with --supports: a JSON file {type: [support names]} to play only"
     )
     parser.add_argument(
-        "--rules", help="with --supports: a JSON {row: family rule} of the rules to play"
+        "--rules",
+        help="with --candidates or --supports: a JSON {row: family rule} of the rules to play",
     )
     parser.add_argument("--select-supports", nargs="+", help="support files: the best team")
     args = parser.parse_args()
@@ -325,16 +326,18 @@ def main() -> None:
         _play_supports_cli(args)
         return
     if args.select:
-        records = []
+        records, rules = [], None
         for path in args.select:
             with open(path) as f:
-                records += json.load(f)["results"]
+                data = json.load(f)
+            if rules is not None and data["rules"] != rules:
+                raise SystemExit(f"{path} played other rules than {args.select[0]}")
+            records, rules = records + data["results"], data["rules"]
         bounds = tuple(float(x) for x in args.plausible.split(":"))
         kept = plausible(records, bounds)
         if len(kept) < len(records):
             print(f"{len(records) - len(kept)} candidates outside {bounds} all-scripted: dropped")
         records = kept
-        rules = list(rule_family())
         cols = torch.tensor([r["col"] for r in records])
         optima = conflict_set(cols)
         score, chosen = optima[0]
@@ -354,9 +357,12 @@ def main() -> None:
         )
         return
     start = time.perf_counter()
-    records = play_candidates(_indices(args.candidates), args.episodes, args.seed, args.preset)
+    rules = named_rules(args.rules) if args.rules else None
+    records = play_candidates(
+        _indices(args.candidates), args.episodes, args.seed, args.preset, rules=rules
+    )
     meta = {
-        "rules": list(rule_family()),
+        "rules": list(rules or rule_family()),
         "episodes": args.episodes,
         "seed": args.seed,
         "preset": args.preset,
