@@ -227,15 +227,19 @@ def rule_family(chases: Sequence[str] = FAMILY_CHASES) -> dict[str, ResponseRule
 
 
 def named_rules(path: str) -> dict[str, ResponseRule]:
-    """A JSON file ``{row name: rule name of rule_family()}`` -> the rules by row name;
-    SystemExit naming the file and the names that are not family rules."""
+    """A JSON file ``{row name: rule}`` -> the rules by row name, a rule named as in
+    :func:`rule_family` or ``"designed:<type>"`` (that type's designed response); SystemExit
+    naming the file and the names that are neither."""
     with open(path) as f:
         named = json.load(f)
-    family = rule_family()
-    unknown = sorted(set(named.values()) - set(family))
+    known = dict(rule_family())
+    known.update({f"designed:{t}": rule for t, rule in DESIGNED_RESPONSES.items()})
+    unknown = sorted(set(named.values()) - set(known))
     if unknown:
-        raise SystemExit(f"{path}: {unknown} are not rules of rule_family()")
-    return {row: family[rule] for row, rule in named.items()}
+        raise SystemExit(
+            f"{path}: {unknown} are neither rules of rule_family() nor 'designed:<type>'"
+        )
+    return {row: known[rule] for row, rule in named.items()}
 
 
 def best_response_table(

@@ -12,9 +12,13 @@ largest. This is best-response diversity (BRDiv; Rahman et al., TMLR 2023) over 
 response family, not over learned policies.
 
 ``python -m envs.hfo.tools.zoo_search --candidates 0:120 --episodes 150 --seed 11 --json c.json``
-plays candidates; ``--select c.json [more.json ...]`` prints the best conflict set and a
-shortlist (the candidates of the 30 best sets), to replay on another seed with ``--candidates
-3,9,16,...``.
+plays candidates (each record also holds the all-scripted and Down One goal rates of the
+candidate's team, :data:`ROLE0` in role 0); ``--select c.json [more.json ...]`` drops the
+candidates whose all-scripted rate lies outside ``--plausible`` (default :data:`PLAUSIBLE`) and
+prints the best conflict set and a shortlist (the candidates of the 30 best sets), to replay on
+another seed with ``--candidates 3,9,16,...`` (``--rules r.json``: only the rules it names).
+:mod:`envs.hfo.tools.zoo_constraints` scores every set of a small pool against the zoo's other
+targets.
 
 Full HFO's roles 2 and 3 (a type's *support*; limited HFO has no role 2) were found the same
 way, with role 0 and role 1 fixed: ``--supports 120:160 --preset full --episodes 120 --seed 21``

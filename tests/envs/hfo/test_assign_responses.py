@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from envs.hfo.responses import DESIGNED_RESPONSES
 from envs.hfo.tools.assign_responses import assign_rules, margins_of
 from envs.hfo.tools.best_response import BestResponseTable
 
@@ -81,7 +82,7 @@ def test_best_response_plays_an_assignment_by_rule_name(tmp_path, monkeypatch, c
     rules = tmp_path / "a.json"
     rules.write_text(json.dumps({"striker": "nobody/stay/feed"}))
     monkeypatch.setattr(sys, "argv", ["best_response", "--rules", str(rules)])
-    with pytest.raises(SystemExit, match=r"\['nobody/stay/feed'\] are not rules"):
+    with pytest.raises(SystemExit, match=r"\['nobody/stay/feed'\] are neither rules"):
         best_response.main()
     rules.write_text(json.dumps({"striker": "never/stay/feed", "presser": "always/stay/feed"}))
     out = tmp_path / "t.json"
@@ -97,5 +98,7 @@ def test_best_response_plays_an_assignment_by_rule_name(tmp_path, monkeypatch, c
         "striker": best_response.rule_family()["never/stay/feed"],  # the family's, by name
         "presser": best_response.rule_family()["always/stay/feed"],
     }
+    rules.write_text(json.dumps({"own": "designed:soloist"}))  # a designed response by type
+    assert best_response.named_rules(str(rules)) == {"own": DESIGNED_RESPONSES["soloist"]}
     assert table["responses"] == ["striker", "presser", "heuristic"]
     assert set(table["margins"]) == {"striker", "presser"}  # the assigned rules are designed
