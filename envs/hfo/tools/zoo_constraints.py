@@ -11,7 +11,9 @@ best set under each added constraint: where the counts fall to zero, the targets
 ``python -m envs.hfo.tools.zoo_constraints a.json b.json [--scripted candidate30=0.247 ...]``
 reads the records of :func:`~envs.hfo.tools.zoo_search.play_candidates` (files that played
 the same rules); ``--scripted`` replaces a candidate's recorded all-scripted rate (a built-in
-type's, whose role 0 plays its formation table, say).
+type's, whose role 0 plays its formation table, say); ``--down-one r.json`` its Down One rate
+by another run's (``zoo_search --knob lone_dribble=4``, say); ``--assigned rules.json --sets
+i,j,...`` prints the margins of given sets with each member's rule fixed beforehand.
 """
 
 from __future__ import annotations
@@ -118,7 +120,9 @@ def assigned_margins(cols: torch.Tensor, rules: Sequence[int]) -> tuple[tuple[fl
     return margins, float(sub.diagonal().mean() - sub.mean(dim=0).max())
 
 
-def _load(paths: Sequence[str], overrides: Mapping[str, float]) -> tuple[list[dict], list[str]]:
+def _load(
+    paths: Sequence[str], overrides: Mapping[str, float], down_one: Sequence[str] = ()
+) -> tuple[list[dict], list[str]]:
     records, rules = [], None
     for path in paths:
         with open(path) as f:
@@ -131,6 +135,14 @@ def _load(paths: Sequence[str], overrides: Mapping[str, float]) -> tuple[list[di
         raise SystemExit(f"--scripted names {unknown}, which the files do not hold")
     for r in records:
         r["scripted"] = overrides.get(r["name"], r["scripted"])
+    for path in down_one:
+        with open(path) as f:
+            rates = {r["name"]: r["down_one"] for r in json.load(f)["results"]}
+        missing = sorted({r["name"] for r in records} - set(rates))
+        if missing:
+            raise SystemExit(f"--down-one {path} has no rate for {missing}")
+        for r in records:
+            r["down_one"] = rates[r["name"]]
     return records, rules
 
 
@@ -144,6 +156,12 @@ def main() -> None:
         help="a JSON {candidate name: rule row}: print the margins of --sets with these rules",
     )
     parser.add_argument("--sets", nargs="*", default=[], help="with --assigned: 'i,j,k,...'")
+    parser.add_argument(
+        "--down-one",
+        nargs="*",
+        default=[],
+        help="records whose Down One rates replace the files' (zoo_search --knob ...)",
+    )
     args = parser.parse_args()
     overrides = {}
     for item in args.scripted:
@@ -151,7 +169,7 @@ def main() -> None:
         if not sep:
             raise SystemExit(f"--scripted {item!r}: expected NAME=RATE")
         overrides[name] = float(value)
-    records, rules = _load(args.files, overrides)
+    records, rules = _load(args.files, overrides, args.down_one)
     cols = torch.tensor([r["col"] for r in records])
     if args.assigned:
         _print_assigned(records, rules, cols, args.assigned, args.sets)

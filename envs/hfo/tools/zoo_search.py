@@ -109,11 +109,14 @@ def play_candidates(
     preset: str = "limited",
     batch: int = 10,
     rules: Mapping[str, ResponseRule] | None = None,
+    knobs: Mapping[str, float] | None = None,
 ) -> list[dict]:
-    """Every rule (default: the whole family) with each candidate (``episodes`` per cell): a
-    record per candidate with its style, pass convention, column (goal rate by rule) and the
-    goal rates of its all-scripted team (``scripted``: :data:`ROLE0` in role 0) and of its
-    Down One (``down_one``)."""
+    """Every rule (default: the whole family; none: the rates alone) with each candidate
+    (``episodes`` per cell): a record per candidate with its style, pass convention, column
+    (goal rate by rule) and the goal rates of its all-scripted team (``scripted``:
+    :data:`ROLE0` in role 0) and of its Down One (``down_one``). ``knobs``:
+    :class:`OffenseStyle` fields set in every candidate's style (a record keeps the
+    candidate's name)."""
     from envs.hfo.behaviors.match import goal_rates_with_down_one
     from envs.hfo.params import HFOConfig
 
@@ -121,18 +124,19 @@ def play_candidates(
     config = HFOConfig.preset(preset)
     records = []
     for start in range(0, len(indices), batch):
-        names = []
+        teams = {}
         for i in indices[start : start + batch]:
-            name = f"candidate{i}"
             style, convention = candidate(i)
-            if name not in TEAMMATES:
-                register_teammate(name, TeamStyle((ROLE0, style)))
-            names.append(name)
-            records.append({"name": name, "style": dataclasses.asdict(style), "conv": convention})
-        table = best_response_table(preset, episodes, types=names, responses=family, seed=seed)
-        rates = goal_rates_with_down_one(config, names, episodes, seed)
-        for t in range(len(names)):
-            records[start + t]["col"] = table.rate[:, t].tolist()
+            style = dataclasses.replace(style, **(knobs or {}))
+            teams[f"candidate{i}"] = TeamStyle((ROLE0, style))
+            records.append(
+                {"name": f"candidate{i}", "style": dataclasses.asdict(style), "conv": convention}
+            )
+        if family:
+            table = best_response_table(preset, episodes, types=teams, responses=family, seed=seed)
+        rates = goal_rates_with_down_one(config, list(teams.values()), episodes, seed)
+        for t in range(len(teams)):
+            records[start + t]["col"] = table.rate[:, t].tolist() if family else []
             records[start + t]["scripted"] = rates["scripted"][t]
             records[start + t]["down_one"] = rates["down_one"][t]
         print(f"{len(records)} of {len(indices)} candidates", flush=True)
@@ -285,6 +289,24 @@ def choose_team(records: Sequence[dict], restarts: int = 300) -> tuple[float, li
     return score, [ok[i] for i in chosen]
 
 
+def _knobs(items: Sequence[str]) -> dict[str, float]:
+    """``["lone_dribble=4", ...]`` -> ``{"lone_dribble": 4.0}``; SystemExit naming an item that
+    is not ``FIELD=NUMBER`` of :class:`OffenseStyle`."""
+    fields = set(OffenseStyle.field_names())
+    knobs = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            if not sep or name not in fields:
+                raise ValueError
+            knobs[name] = float(value)
+        except ValueError:
+            raise SystemExit(
+                f"--knob {item!r}: expected FIELD=NUMBER, FIELD of OffenseStyle"
+            ) from None
+    return knobs
+
+
 def _indices(spec: str) -> list[int]:
     """``"0:120"`` or ``"3,9,16"`` -> candidate indices."""
     if ":" in spec:
@@ -300,6 +322,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--preset", default="limited")
     parser.add_argument("--json", help="write the candidates' columns here")
+    parser.add_argument(
+        "--knob",
+        nargs="*",
+        default=[],
+        help="with --candidates: FIELD=VALUE set in every candidate's style (lone_dribble=4)",
+    )
     parser.add_argument("--select", nargs="+", help="columns files: print the best sets")
     parser.add_argument(
         "--plausible",
@@ -362,11 +390,13 @@ def main() -> None:
         return
     start = time.perf_counter()
     rules = named_rules(args.rules) if args.rules else None
+    knobs = _knobs(args.knob)
     records = play_candidates(
-        _indices(args.candidates), args.episodes, args.seed, args.preset, rules=rules
+        _indices(args.candidates), args.episodes, args.seed, args.preset, rules=rules, knobs=knobs
     )
     meta = {
-        "rules": list(rules or rule_family()),
+        "rules": list(rule_family() if rules is None else rules),
+        "knobs": knobs,
         "episodes": args.episodes,
         "seed": args.seed,
         "preset": args.preset,

@@ -198,3 +198,36 @@ def test_knobs_play_whole_matches():
     assert int(played.memory.passes.sum()) == 0
     base = play_scripted(config, tuple(STYLES.values()), None, 70, seed=3)
     assert int(base.memory.passes.sum()) > 0
+
+
+def test_lone_dribble_lets_a_lone_holder_that_never_dribbles_dribble():
+    # a lone attacker 30 m out, beyond its 10 m shooting range, the defenders far off
+    state = WorldState.from_positions(
+        torch.tensor([[22.0, 0.0]]),
+        torch.tensor([[[21.5, 0.0], [51.5, 0.0], [35.0, 20.0]]]),
+        num_offense=1,
+        ball_vel=torch.zeros(1, 2),
+    )
+    server = HFOConfig.preset("limited").server
+    b = p = torch.tensor([0])
+    never = OffenseStyle(dribble_length=0.0, shoot_range=10.0)
+
+    def intent(style):
+        return int(decide(b, p, state, style.as_tensor()[None], server)[0][0])
+
+    assert intent(never) != Intent.DRIBBLE
+    lone = dataclasses.replace(never, lone_dribble=4.0)
+    assert intent(lone) == Intent.DRIBBLE
+    # the dribble goes as far as a 4 m dribbler's
+    target = decide(b, p, state, lone.as_tensor()[None], server)[1][0]
+    same = decide(
+        b, p, state, dataclasses.replace(never, dribble_length=4.0).as_tensor()[None], server
+    )
+    assert torch.equal(target, same[1][0])
+
+
+def test_lone_dribble_changes_nothing_where_the_holder_has_a_teammate(world):
+    style = dataclasses.replace(STYLES["possession"], dribble_length=0.0)
+    base = _decide(world, style)
+    knob = _decide(world, dataclasses.replace(style, lone_dribble=4.0))
+    assert all(torch.equal(x, y) for x, y in zip(base, knob))

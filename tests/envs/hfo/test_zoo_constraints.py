@@ -63,3 +63,24 @@ def test_assigned_rules_give_the_margins_of_a_set_chosen_elsewhere():
     assert margins == pytest.approx((0.10 - 0.40, 0.25 - 0.40))  # both chose badly
     # the best single rule of the two is rule 0 (0.40 and 0.25 with them)
     assert worth == pytest.approx((0.10 + 0.25) / 2 - (0.40 + 0.25) / 2)
+
+
+def test_down_one_rates_of_another_run_replace_the_files(tmp_path, monkeypatch, capsys):
+    records = [
+        {"name": f"candidate{i}", "col": COLS[i].tolist(), "scripted": 0.3, "down_one": 0.9}
+        for i in range(3)
+    ]
+    path, rates = tmp_path / "c.json", tmp_path / "r.json"
+    path.write_text(json.dumps({"rules": ["a", "b", "c"], "results": records}))
+    lone = [{"name": f"candidate{i}", "down_one": 0.15} for i in range(3)]
+    rates.write_text(json.dumps({"results": lone}))
+    argv = ["zoo_constraints", str(path), "--k", "2"]
+    monkeypatch.setattr(sys, "argv", argv)
+    zoo_constraints.main()
+    assert "| + each Down One below its team | 0 |" in capsys.readouterr().out  # 0.9: too high
+    monkeypatch.setattr(sys, "argv", [*argv, "--down-one", str(rates)])
+    zoo_constraints.main()
+    assert "| + each Down One below its team | 2 | 2 |" in capsys.readouterr().out
+    rates.write_text(json.dumps({"results": lone[:2]}))
+    with pytest.raises(SystemExit, match="candidate2"):
+        zoo_constraints.main()

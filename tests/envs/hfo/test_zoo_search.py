@@ -131,3 +131,19 @@ def test_supports_play_every_response_and_the_all_scripted_teams():
     for r in records:
         assert len(r["col"]) == len(STYLES) and all(0.0 <= x <= 1.0 for x in r["col"])
         assert r["scripted"] in (0.0, 0.5, 1.0) and r["down_one"] in (0.0, 0.5, 1.0)
+
+
+def test_candidates_play_with_knobs_set_and_without_rules_give_their_rates_alone():
+    (record,) = play_candidates([3], episodes=2, seed=1, rules={}, knobs={"lone_dribble": 4.0})
+    assert record["name"] == "candidate3" and record["col"] == []
+    assert record["style"]["lone_dribble"] == 4.0
+    assert record["down_one"] in (0.0, 0.5, 1.0)
+
+
+def test_a_knob_that_is_not_a_style_field_is_refused_by_name():
+    from envs.hfo.tools.zoo_search import _knobs
+
+    assert _knobs(["lone_dribble=4"]) == {"lone_dribble": 4.0}
+    for bad in ("lone_dribbles=4", "lone_dribble", "lone_dribble=far"):
+        with pytest.raises(SystemExit, match=bad):
+            _knobs([bad])

@@ -27,7 +27,7 @@ import torch
 
 from envs.hfo.behaviors.memory import Intent
 from envs.hfo.behaviors.offense.formations import home_positions
-from envs.hfo.behaviors.offense.style import style_param
+from envs.hfo.behaviors.offense.style import OffenseStyle, style_param
 from envs.hfo.geometry import direction_deg
 from envs.hfo.params import ServerParams
 from envs.hfo.physics import vec_norm
@@ -79,6 +79,8 @@ def decide(
     """
     n_off = state.num_offense
     style = params[b] if params.dim() == 2 else params[b, p]  # [H, S]
+    if n_off == 1:
+        style = _lone_holder(style)
     ball = state.ball_pos[b]  # [H, 2]
     me = state.player_pos[b, p]  # [H, 2]
     opponents = state.player_pos[b, n_off:]  # [H, O, 2]
@@ -294,6 +296,19 @@ def _choose_pass(
     best_score, best = score.max(dim=1)
     any_pass = torch.where(passable, margin, math.inf).min(dim=1)
     return best_score > -math.inf, best, any_pass
+
+
+_DRIBBLE_LENGTH = OffenseStyle.field_names().index("dribble_length")
+
+
+def _lone_holder(style: torch.Tensor) -> torch.Tensor:
+    """``[H, S]`` style rows of holders without a teammate -> the same with ``dribble_length``
+    raised to the ``lone_dribble`` knob (off, 0, leaves it: a dribble length is never
+    negative)."""
+    style = style.clone()
+    lone = style_param(style, "lone_dribble")  # [H]
+    style[:, _DRIBBLE_LENGTH] = torch.maximum(style[:, _DRIBBLE_LENGTH], lone)
+    return style
 
 
 def _choose_dribble(

@@ -85,6 +85,7 @@ class OffenseStyle:
     overflow_ahead: float = 0.0  # 1: a position beyond a touchline moves ahead, not onto it
     pass_only_to: float = NOBODY  # offense index that receives every pass (-1: anyone)
     pass_to_home: float = 0.0  # 1: a pass to role 0 goes to role 0's home, not to the player
+    lone_dribble: float = 0.0  # m, > 0: a lone attacker dribbles at least this far (0: off)
 
     def as_tensor(self, device="cpu") -> torch.Tensor:  # [S]
         return torch.tensor(dataclasses.astuple(self), dtype=torch.float32, device=device)
@@ -174,6 +175,11 @@ KNOBS: dict[str, str] = {
         "1: a pass to role 0 (the agent's place) is aimed at role 0's home position in the "
         "holder's formation table, into space, wherever role 0 is; a team without role 0 "
         "(Down One) passes as usual"
+    ),
+    "lone_dribble": (
+        "m; > 0: an attacker with no teammate on the pitch (limited HFO's Down One) dribbles "
+        "as a style with at least this dribble_length does, whatever its own: a convention "
+        "that leaves the dribbling to a teammate has nobody to leave it to (0: off)"
     ),
 }
 
