@@ -65,15 +65,22 @@ def score_sets(
     cols: torch.Tensor, scripted: Sequence[float], down_one: Sequence[float], k: int = 7
 ) -> list[SetScore]:
     """``cols`` ``[N, R]`` (candidates x rules) -> every ``k``-set whose members' best rules
-    differ, scored."""
+    differ, scored (ordered as the candidates are). Enumerated by best rule: ``k`` of the
+    rules some candidate holds best, then one candidate of each."""
     best = cols.argmax(dim=1).tolist()
     top = cols.amax(dim=1).tolist()
     low, high = PLAUSIBLE
+    holders: dict[int, list[int]] = {}
+    for i, rule in enumerate(best):
+        holders.setdefault(rule, []).append(i)
+    chosen = [
+        tuple(sorted(members))
+        for rules in itertools.combinations(sorted(holders), k)
+        for members in itertools.product(*(holders[r] for r in rules))
+    ]
     sets = []
-    for members in itertools.combinations(range(cols.shape[0]), k):
+    for members in sorted(chosen):
         rules = [best[i] for i in members]
-        if len(set(rules)) < k:
-            continue
         sub = cols[list(members)][:, rules]  # [k, k]: member i with member j's rule
         others = sub.masked_fill(torch.eye(k, dtype=torch.bool), -torch.inf).amax(dim=1)
         margins = tuple((sub.diagonal() - others).tolist())
@@ -135,12 +142,14 @@ def _load(
         raise SystemExit(f"--scripted names {unknown}, which the files do not hold")
     for r in records:
         r["scripted"] = overrides.get(r["name"], r["scripted"])
-    for path in down_one:
-        with open(path) as f:
-            rates = {r["name"]: r["down_one"] for r in json.load(f)["results"]}
+    if down_one:
+        rates = {}
+        for path in down_one:
+            with open(path) as f:
+                rates.update({r["name"]: r["down_one"] for r in json.load(f)["results"]})
         missing = sorted({r["name"] for r in records} - set(rates))
         if missing:
-            raise SystemExit(f"--down-one {path} has no rate for {missing}")
+            raise SystemExit(f"--down-one {' '.join(down_one)} has no rate for {missing}")
         for r in records:
             r["down_one"] = rates[r["name"]]
     return records, rules
