@@ -84,3 +84,8 @@ def test_down_one_rates_of_another_run_replace_the_files(tmp_path, monkeypatch, 
     rates.write_text(json.dumps({"results": lone[:2]}))
     with pytest.raises(SystemExit, match="candidate2"):
         zoo_constraints.main()
+    more = tmp_path / "r2.json"  # two files that together hold every candidate
+    more.write_text(json.dumps({"results": lone[2:]}))
+    monkeypatch.setattr(sys, "argv", [*argv, "--down-one", str(rates), str(more)])
+    zoo_constraints.main()
+    assert "| + each Down One below its team | 2 | 2 |" in capsys.readouterr().out
