@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import torch
 
-from envs.hfo.tools.zoo_search import MARGIN_FLOOR, PLAUSIBLE
+from envs.hfo.tools.calibrate import parse_fields
+from envs.hfo.tools.zoo_search import MARGIN_FLOOR, PLAUSIBLE, load_records
 
 __all__ = ["CONSTRAINTS", "SetScore", "assigned_margins", "constrained_sets", "score_sets"]
 
@@ -80,15 +81,12 @@ def score_sets(
     ]
     sets = []
     for members in sorted(chosen):
-        rules = [best[i] for i in members]
-        sub = cols[list(members)][:, rules]  # [k, k]: member i with member j's rule
-        others = sub.masked_fill(torch.eye(k, dtype=torch.bool), -torch.inf).amax(dim=1)
-        margins = tuple((sub.diagonal() - others).tolist())
+        margins, worth = assigned_margins(cols[list(members)], [best[i] for i in members])
         sets.append(
             SetScore(
                 members=members,
                 margins=margins,
-                worth=float(sub.diagonal().mean() - sub.mean(dim=0).max()),
+                worth=worth,
                 each_plausible=all(low <= scripted[i] <= high for i in members),
                 scripted_mean=sum(scripted[i] for i in members) / k,
                 down_one_mean=sum(down_one[i] for i in members) / k,
@@ -130,13 +128,7 @@ def assigned_margins(cols: torch.Tensor, rules: Sequence[int]) -> tuple[tuple[fl
 def _load(
     paths: Sequence[str], overrides: Mapping[str, float], down_one: Sequence[str] = ()
 ) -> tuple[list[dict], list[str]]:
-    records, rules = [], None
-    for path in paths:
-        with open(path) as f:
-            data = json.load(f)
-        if rules is not None and data["rules"] != rules:
-            raise SystemExit(f"{path} played other rules than {paths[0]}")
-        records, rules = records + data["results"], data["rules"]
+    records, rules = load_records(paths)
     unknown = sorted(set(overrides) - {r["name"] for r in records})
     if unknown:
         raise SystemExit(f"--scripted names {unknown}, which the files do not hold")
@@ -172,12 +164,13 @@ def main() -> None:
         help="records whose Down One rates replace the files' (zoo_search --knob ...)",
     )
     args = parser.parse_args()
-    overrides = {}
-    for item in args.scripted:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--scripted {item!r}: expected NAME=RATE")
-        overrides[name] = float(value)
+    try:
+        overrides = parse_fields(args.scripted)
+    except ValueError as err:
+        raise SystemExit(f"--scripted {err}") from None
+    bad = [k for k, v in overrides.items() if isinstance(v, bool) or not isinstance(v, int | float)]
+    if bad:
+        raise SystemExit(f"--scripted {bad}: expected NAME=RATE")
     records, rules = _load(args.files, overrides, args.down_one)
     cols = torch.tensor([r["col"] for r in records])
     if args.assigned:

@@ -56,6 +56,7 @@ __all__ = [
     "candidate",
     "choose_team",
     "conflict_set",
+    "load_records",
     "plausible",
     "play_candidates",
     "play_supports",
@@ -289,22 +290,37 @@ def choose_team(records: Sequence[dict], restarts: int = 300) -> tuple[float, li
     return score, [ok[i] for i in chosen]
 
 
+def load_records(paths: Sequence[str]) -> tuple[list[dict], list[str]]:
+    """Files of ``--candidates`` runs -> ``(their records, the rules they played)``;
+    SystemExit naming a file that played other rules than the first."""
+    records, rules = [], None
+    for path in paths:
+        with open(path) as f:
+            data = json.load(f)
+        if rules is not None and data["rules"] != rules:
+            raise SystemExit(f"{path} played other rules than {paths[0]}")
+        records, rules = records + data["results"], data["rules"]
+    return records, rules
+
+
 def _knobs(items: Sequence[str]) -> dict[str, float]:
     """``["lone_dribble=4", ...]`` -> ``{"lone_dribble": 4.0}``; SystemExit naming an item that
     is not ``FIELD=NUMBER`` of :class:`OffenseStyle`."""
-    fields = set(OffenseStyle.field_names())
-    knobs = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        try:
-            if not sep or name not in fields:
-                raise ValueError
-            knobs[name] = float(value)
-        except ValueError:
-            raise SystemExit(
-                f"--knob {item!r}: expected FIELD=NUMBER, FIELD of OffenseStyle"
-            ) from None
-    return knobs
+    from envs.hfo.tools.calibrate import parse_fields
+
+    try:
+        fields = parse_fields(items)
+    except ValueError as err:
+        raise SystemExit(f"--knob {err}") from None
+    names = set(OffenseStyle.field_names())
+    bad = [
+        f"{k}={v}"
+        for k, v in fields.items()
+        if k not in names or isinstance(v, bool) or not isinstance(v, int | float)
+    ]
+    if bad:
+        raise SystemExit(f"--knob {bad}: expected FIELD=NUMBER, FIELD of OffenseStyle")
+    return {k: float(v) for k, v in fields.items()}
 
 
 def _indices(spec: str) -> list[int]:
@@ -358,13 +374,7 @@ def main() -> None:
         _play_supports_cli(args)
         return
     if args.select:
-        records, rules = [], None
-        for path in args.select:
-            with open(path) as f:
-                data = json.load(f)
-            if rules is not None and data["rules"] != rules:
-                raise SystemExit(f"{path} played other rules than {args.select[0]}")
-            records, rules = records + data["results"], data["rules"]
+        records, rules = load_records(args.select)
         bounds = tuple(float(x) for x in args.plausible.split(":"))
         kept = plausible(records, bounds)
         if len(kept) < len(records):
