@@ -19,6 +19,7 @@ writes one), and with ``--role-swap`` the all-scripted role-swap table
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import time
@@ -228,18 +229,64 @@ def rule_family(chases: Sequence[str] = FAMILY_CHASES) -> dict[str, ResponseRule
 
 def named_rules(path: str) -> dict[str, ResponseRule]:
     """A JSON file ``{row name: rule}`` -> the rules by row name, a rule named as in
-    :func:`rule_family` or ``"designed:<type>"`` (that type's designed response); SystemExit
-    naming the file and the names that are neither."""
+    :func:`rule_family` or ``"designed:<type>"`` (that type's designed response), optionally
+    with :class:`ResponseRule` fields changed: ``"nearest/to_goal/feed+shoot_distance=32"``
+    (:func:`rule_variant`); SystemExit naming the file and the names that are none of these."""
     with open(path) as f:
         named = json.load(f)
-    known = dict(rule_family())
-    known.update({f"designed:{t}": rule for t, rule in DESIGNED_RESPONSES.items()})
-    unknown = sorted(set(named.values()) - set(known))
+    rules, unknown = {}, []
+    for row, name in named.items():
+        try:
+            rules[row] = rule_variant(name)
+        except ValueError as err:
+            unknown.append(f"{name} ({err})" if "+" in name else name)
     if unknown:
         raise SystemExit(
-            f"{path}: {unknown} are neither rules of rule_family() nor 'designed:<type>'"
+            f"{path}: {sorted(unknown)} are neither rules of rule_family() nor "
+            "'designed:<type>' (with '+FIELD=VALUE' changes of ResponseRule's fields)"
         )
-    return {row: known[rule] for row, rule in named.items()}
+    return rules
+
+
+def rule_variant(name: str) -> ResponseRule:
+    """``"base+field=value+..."`` -> the rule ``base`` (a :func:`rule_family` name or
+    ``"designed:<type>"``) with those :class:`ResponseRule` fields changed (numbers for the
+    numeric fields, names for the others); ValueError naming what is wrong."""
+    from envs.hfo.tools.calibrate import parse_fields
+
+    base, *changes = name.split("+")
+    known = dict(rule_family())
+    known.update({f"designed:{t}": rule for t, rule in DESIGNED_RESPONSES.items()})
+    if base not in known:
+        raise ValueError(f"unknown rule {base!r}")
+    rule = known[base]
+    fields = parse_fields(changes)
+    kinds = {f.name: type(getattr(rule, f.name)) for f in dataclasses.fields(ResponseRule)}
+    for key, value in fields.items():
+        if key not in kinds:
+            raise ValueError(f"{key!r} is not a field of ResponseRule")
+        if kinds[key] is float and (isinstance(value, bool) or not isinstance(value, int | float)):
+            raise ValueError(f"{key}={value!r}: expected a number")
+        if kinds[key] is str and not isinstance(value, str):
+            raise ValueError(f"{key}={value!r}: expected a name")
+    return dataclasses.replace(
+        rule, **{k: float(v) if kinds[k] is float else v for k, v in fields.items()}
+    )
+
+
+def rule_variants(base: Mapping[str, str], changes: Sequence[str]) -> dict[str, str]:
+    """``{row: rule name}`` with, after each rule, its one-at-a-time variants: one per
+    ``"field=value"`` of ``changes`` that changes it, named ``"<row>+field=value"``. Each name
+    is checked by :func:`rule_variant` (ValueError)."""
+    out = {}
+    for row, name in base.items():
+        rule = rule_variant(name)
+        out[row] = name
+        for change in changes:
+            variant = rule_variant(f"{name}+{change}")
+            if variant != rule:
+                out[f"{row}+{change}"] = f"{name}+{change}"
+    return out
 
 
 def best_response_table(

@@ -16,7 +16,9 @@ plays candidates (each record also holds the all-scripted and Down One goal rate
 candidate's team, :data:`ROLE0` in role 0); ``--select c.json [more.json ...]`` drops the
 candidates whose all-scripted rate lies outside ``--plausible`` (default :data:`PLAUSIBLE`) and
 prints the best conflict set and a shortlist (the candidates of the 30 best sets), to replay on
-another seed with ``--candidates 3,9,16,...`` (``--rules r.json``: only the rules it names).
+another seed with ``--candidates 3,9,16,...`` (``--rules r.json``: only the rules it names;
+``--vary shoot_distance=32 dribble=long ...``: each of them also with each change alone, to
+find responses the family's fixed fields miss).
 :mod:`envs.hfo.tools.zoo_constraints` scores every set of a small pool against the zoo's other
 targets.
 
@@ -49,7 +51,13 @@ from envs.hfo.behaviors.offense.style import OffenseStyle
 from envs.hfo.behaviors.offense.zoo import ROLE0
 from envs.hfo.behaviors.team import TEAMMATES
 from envs.hfo.responses import ResponseRule
-from envs.hfo.tools.best_response import best_response_table, named_rules, rule_family
+from envs.hfo.tools.best_response import (
+    best_response_table,
+    named_rules,
+    rule_family,
+    rule_variant,
+    rule_variants,
+)
 
 __all__ = [
     "PASS_CONVENTIONS",
@@ -323,6 +331,20 @@ def _knobs(items: Sequence[str]) -> dict[str, float]:
     return {k: float(v) for k, v in fields.items()}
 
 
+def _varied_rules(path: str, vary: Sequence[str]) -> dict[str, ResponseRule]:
+    """The rules a JSON ``{row: rule name}`` names, each followed by its variants by ``vary``
+    (:func:`~envs.hfo.tools.best_response.rule_variants`); SystemExit naming a bad change."""
+    if not vary:
+        return named_rules(path)
+    with open(path) as f:
+        base = json.load(f)
+    try:
+        names = rule_variants(base, vary)
+    except ValueError as err:
+        raise SystemExit(f"--vary: {err}") from None
+    return {row: rule_variant(name) for row, name in names.items()}
+
+
 def _indices(spec: str) -> list[int]:
     """``"0:120"`` or ``"3,9,16"`` -> candidate indices."""
     if ":" in spec:
@@ -364,6 +386,13 @@ def main() -> None:
         "--rules",
         help="with --candidates or --supports: a JSON {row: family rule} of the rules to play",
     )
+    parser.add_argument(
+        "--vary",
+        nargs="*",
+        default=[],
+        help="with --candidates and --rules: FIELD=VALUE of ResponseRule; each rule is also "
+        "played with each change alone (rows '<row>+FIELD=VALUE')",
+    )
     parser.add_argument("--select-supports", nargs="+", help="support files: the best team")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -399,7 +428,9 @@ def main() -> None:
         )
         return
     start = time.perf_counter()
-    rules = named_rules(args.rules) if args.rules else None
+    if args.vary and not args.rules:
+        raise SystemExit("--vary changes the rules --rules names: give --rules")
+    rules = _varied_rules(args.rules, args.vary) if args.rules else None
     knobs = _knobs(args.knob)
     records = play_candidates(
         _indices(args.candidates), args.episodes, args.seed, args.preset, rules=rules, knobs=knobs
@@ -407,6 +438,7 @@ def main() -> None:
     meta = {
         "rules": list(rule_family() if rules is None else rules),
         "knobs": knobs,
+        "vary": list(args.vary),
         "episodes": args.episodes,
         "seed": args.seed,
         "preset": args.preset,

@@ -147,3 +147,72 @@ def test_a_knob_that_is_not_a_style_field_is_refused_by_name():
     for bad in ("lone_dribbles=4", "lone_dribble", "lone_dribble=far"):
         with pytest.raises(SystemExit, match=bad):
             _knobs([bad])
+
+
+def test_a_rule_variant_changes_only_the_fields_it_names():
+    from envs.hfo.responses import DESIGNED_RESPONSES
+    from envs.hfo.tools.best_response import rule_variant
+
+    base = rule_family()["nearest/to_goal/feed"]
+    assert rule_variant("nearest/to_goal/feed") == base
+    varied = rule_variant("nearest/to_goal/feed+shoot_distance=32+dribble=long")
+    assert varied == dataclasses.replace(base, shoot_distance=32.0, dribble="long")
+    assert isinstance(varied.shoot_distance, float)
+    designed = rule_variant("designed:striker+hold_x=30")
+    assert designed == dataclasses.replace(DESIGNED_RESPONSES["striker"], hold_x=30.0)
+    for bad, says in (
+        ("nobody/stay/feed+hold_x=30", "unknown rule 'nobody/stay/feed'"),
+        ("nearest/to_goal/feed+reach=3", "'reach' is not a field"),
+        ("nearest/to_goal/feed+hold_x=far", "hold_x='far': expected a number"),
+        ("nearest/to_goal/feed+dribble=3", "dribble=3: expected a name"),
+        ("nearest/to_goal/feed+dribble=longest", "dribble = 'longest'; allowed"),
+    ):
+        with pytest.raises(ValueError, match=says):
+            rule_variant(bad)
+
+
+def test_rule_variants_follow_each_rule_and_skip_changes_that_change_nothing():
+    from envs.hfo.tools.best_response import rule_variants
+
+    base = {"mine": "nearest/to_goal/feed", "theirs": "always/stay/shoot_first"}
+    names = rule_variants(base, ["shoot_distance=24", "dribble=long"])  # 24 m is the default
+    assert names == {
+        "mine": "nearest/to_goal/feed",
+        "mine+dribble=long": "nearest/to_goal/feed+dribble=long",
+        "theirs": "always/stay/shoot_first",
+        "theirs+dribble=long": "always/stay/shoot_first+dribble=long",
+    }
+
+
+def test_named_rules_read_variants_and_name_a_bad_one(tmp_path):
+    import json
+
+    from envs.hfo.tools.best_response import named_rules
+
+    rules = tmp_path / "r.json"
+    rules.write_text(json.dumps({"a": "nearest/to_goal/feed+pass_to=open"}))
+    assert named_rules(str(rules))["a"].pass_to == "open"
+    rules.write_text(json.dumps({"a": "nearest/to_goal/feed+pass_to=nobody"}))
+    with pytest.raises(SystemExit, match=r"r.json: .*pass_to=nobody \(ResponseRule.pass_to"):
+        named_rules(str(rules))
+
+
+def test_the_search_refuses_a_variation_without_rules_or_of_an_unknown_field(tmp_path, monkeypatch):
+    import json
+    import sys
+
+    from envs.hfo.tools import zoo_search
+
+    argv = ["zoo_search", "--candidates", "3", "--vary", "hold_x=30"]
+    monkeypatch.setattr(sys, "argv", argv)
+    with pytest.raises(SystemExit, match="--vary changes the rules --rules names"):
+        zoo_search.main()
+    rules = tmp_path / "r.json"
+    rules.write_text(json.dumps({"a": "nearest/to_goal/feed"}))
+    monkeypatch.setattr(sys, "argv", [*argv, "reach=3", "--rules", str(rules)])
+    threads = torch.get_num_threads()
+    try:
+        with pytest.raises(SystemExit, match="--vary: 'reach' is not a field of ResponseRule"):
+            zoo_search.main()
+    finally:
+        torch.set_num_threads(threads)
