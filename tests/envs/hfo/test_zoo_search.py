@@ -216,3 +216,20 @@ def test_the_search_refuses_a_variation_without_rules_or_of_an_unknown_field(tmp
             zoo_search.main()
     finally:
         torch.set_num_threads(threads)
+
+
+def test_the_best_response_table_refuses_a_variation_without_the_family(monkeypatch):
+    import sys
+
+    from envs.hfo.tools import best_response
+
+    monkeypatch.setattr(sys, "argv", ["best_response", "--vary", "hold_x=30"])
+    with pytest.raises(SystemExit, match="--vary changes the family's rules: give --family"):
+        best_response.main()
+    monkeypatch.setattr(sys, "argv", ["best_response", "--family", "--vary", "reach=3"])
+    threads = torch.get_num_threads()
+    try:
+        with pytest.raises(SystemExit, match="--vary: 'reach' is not a field of ResponseRule"):
+            best_response.main()
+    finally:
+        torch.set_num_threads(threads)
