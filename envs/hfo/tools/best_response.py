@@ -10,16 +10,17 @@ table shows:
   response per type, averaged over types, minus the best single response's average).
 
 ``python -m envs.hfo.tools.best_response --preset limited --episodes 2000``; with ``--family``
-it plays the rules the designed responses were chosen from (``--vary shoot_distance=14 ...``:
-each also with each change alone), with ``--rules a.json`` the family
+it plays the rules the designed responses were chosen from, with ``--rules a.json`` the family
 rules a JSON ``{type: rule}`` names in the types' places (:mod:`envs.hfo.tools.assign_responses`
-writes one), and with ``--role-swap`` the all-scripted role-swap table
+writes one; ``--vary shoot_distance=14 ...`` with either: each rule also with each change
+alone), and with ``--role-swap`` the all-scripted role-swap table
 (:func:`role_swap_table`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import itertools
 import json
@@ -351,13 +352,13 @@ def main() -> None:
         "--vary",
         nargs="*",
         default=[],
-        help="with --family: FIELD=VALUE of ResponseRule; each rule is also played with each "
-        "change alone (rows '<rule>+FIELD=VALUE')",
+        help="with --family or --rules: FIELD=VALUE of ResponseRule; each rule is also played "
+        "with each change alone (rows '<row>+FIELD=VALUE')",
     )
     parser.add_argument("--json", help="also write the table as JSON here")
     args = parser.parse_args()
-    if args.vary and not args.family:
-        raise SystemExit("--vary changes the family's rules: give --family")
+    if args.vary and not (args.family or args.rules):
+        raise SystemExit("--vary changes the rules --family or --rules plays: give one")
     torch.set_num_threads(1)
     if args.role_swap:
         table = role_swap_table(args.preset, args.episodes, seed=args.seed)
@@ -367,16 +368,20 @@ def main() -> None:
                 json.dump(table.to_json(), f, indent=1)
         return
     responses = rule_family() if args.family else args.responses
-    if args.vary:
-        try:
-            names = rule_variants({name: name for name in rule_family()}, args.vary)
-        except ValueError as err:
-            raise SystemExit(f"--vary: {err}") from None
-        responses = {row: rule_variant(name) for row, name in names.items()}
     if args.rules:
         if args.family or args.responses:
             raise SystemExit("--rules names the rows to play: leave out --family and --responses")
         responses = {**named_rules(args.rules), "heuristic": None}
+    if args.vary:
+        with open(args.rules) if args.rules else contextlib.nullcontext() as f:
+            base = json.load(f) if args.rules else {name: name for name in rule_family()}
+        try:
+            names = rule_variants(base, args.vary)
+        except ValueError as err:
+            raise SystemExit(f"--vary: {err}") from None
+        responses = {row: rule_variant(name) for row, name in names.items()}
+        if args.rules:
+            responses["heuristic"] = None
     table = best_response_table(
         args.preset,
         args.episodes,

@@ -218,13 +218,13 @@ def test_the_search_refuses_a_variation_without_rules_or_of_an_unknown_field(tmp
         torch.set_num_threads(threads)
 
 
-def test_the_best_response_table_refuses_a_variation_without_the_family(monkeypatch):
+def test_the_best_response_table_refuses_a_variation_without_rules_to_vary(monkeypatch):
     import sys
 
     from envs.hfo.tools import best_response
 
     monkeypatch.setattr(sys, "argv", ["best_response", "--vary", "hold_x=30"])
-    with pytest.raises(SystemExit, match="--vary changes the family's rules: give --family"):
+    with pytest.raises(SystemExit, match="--vary changes the rules --family or --rules plays"):
         best_response.main()
     monkeypatch.setattr(sys, "argv", ["best_response", "--family", "--vary", "reach=3"])
     threads = torch.get_num_threads()
