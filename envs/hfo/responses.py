@@ -20,7 +20,13 @@ from envs.hfo.actions import OFF_BALL_NAMES, ActionSet
 from envs.hfo.behaviors.offense.play import HIGH_ZONE_X
 from envs.hfo.features import feature_names
 
-__all__ = ["DESIGNED_RESPONSES", "DesignedResponse", "ResponseRule"]
+__all__ = [
+    "DESIGNED_RESPONSES",
+    "FULL_HFO_RESPONSES",
+    "DesignedResponse",
+    "ResponseRule",
+    "designed_responses",
+]
 
 GOAL = (52.5, 0.0)  # m, the goal centre
 HELD = 1.2  # m: a teammate this near the ball has it
@@ -85,12 +91,40 @@ class ResponseRule:
                 )
 
 
-#: A designed response for each built-in type, by the type's name: its best rule of the 64 of
-#: :func:`~envs.hfo.tools.best_response.rule_family`, found with the type in the search that
-#: chose the zoo (:mod:`envs.hfo.tools.zoo_search`: 150 episodes per rule and candidate on seed
-#: 11, then 400 on seed 12 for the shortlist); the best-response table plays them on another
-#: seed.
+#: A designed response for each built-in type in limited HFO, by the type's name: the best
+#: assignment of distinct rules (:mod:`envs.hfo.tools.assign_responses`) among each type's four
+#: best of the 64 rules of :func:`~envs.hfo.tools.best_response.rule_family` and of their
+#: variants (each with ``shoot_distance`` 10, 14 or 18 m or ``dribble="long"``: ``best_response
+#: --vary``, 400 episodes per cell on seed 11), replayed at 2,000 episodes per cell on seed 0;
+#: the best-response table plays them on seed 1 (docs/results.md).
 DESIGNED_RESPONSES: dict[str, ResponseRule] = {
+    "striker": ResponseRule(
+        chase="always",
+        support="to_goal",
+        on_ball="give_and_go",
+        pass_reach=12.0,
+        shoot_distance=10.0,
+    ),
+    "presser": ResponseRule(chase="never", support="from_teammate", on_ball="feed"),
+    "target_man": ResponseRule(
+        chase="never", support="to_teammate", on_ball="feed", shoot_distance=14.0
+    ),
+    "dribbler": ResponseRule(chase="nearest", support="to_goal", on_ball="feed", dribble="long"),
+    "playmaker": ResponseRule(
+        chase="always", support="to_goal", on_ball="give_and_go", pass_reach=12.0
+    ),
+    "soloist": ResponseRule(chase="always", support="stay", on_ball="feed", shoot_distance=18.0),
+    "sharpshooter": ResponseRule(
+        chase="always", support="stay", on_ball="shoot_first", shoot_distance=18.0
+    ),
+}
+
+#: Full HFO's designed responses (four attackers: the types' supports play roles 2 and 3): each
+#: type's best rule of the 64, found with the type in the search that chose the zoo
+#: (:mod:`envs.hfo.tools.zoo_search`, limited HFO: 150 episodes per rule and candidate on seed
+#: 11, then 400 on seed 12 for the shortlist). Responses chosen in full HFO, from the family
+#: and from its variants, did no better on another seed (docs/results.md).
+FULL_HFO_RESPONSES: dict[str, ResponseRule] = {
     "striker": ResponseRule(chase="always", support="stay", on_ball="shoot_first"),
     "presser": ResponseRule(chase="never", support="from_teammate", on_ball="feed"),
     "target_man": ResponseRule(chase="never", support="to_teammate", on_ball="feed"),
@@ -101,6 +135,15 @@ DESIGNED_RESPONSES: dict[str, ResponseRule] = {
     "soloist": ResponseRule(chase="always", support="stay", on_ball="feed"),
     "sharpshooter": ResponseRule(chase="own_side", support="from_teammate", on_ball="shoot_first"),
 }
+
+
+def designed_responses(num_offense: int) -> dict[str, ResponseRule]:
+    """The built-in types' designed responses for a team of ``num_offense`` attackers, the ad hoc
+    agent among them: limited HFO's with two, full HFO's with more (roles 2 and 3, the
+    types' supports, on the pitch)."""
+    if num_offense < 1:
+        raise ValueError(f"num_offense = {num_offense}: the ad hoc agent is one attacker")
+    return DESIGNED_RESPONSES if num_offense <= 2 else FULL_HFO_RESPONSES
 
 
 class DesignedResponse:

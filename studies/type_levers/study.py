@@ -56,7 +56,7 @@ from envs.hfo.behaviors import STYLES, TeamStyle
 from envs.hfo.behaviors.match import goal_rates_with_down_one
 from envs.hfo.config_util import ConfigError, strict_from_dict
 from envs.hfo.params import HFOConfig, load_toml
-from envs.hfo.responses import CHASES, DESIGNED_RESPONSES
+from envs.hfo.responses import CHASES, FULL_HFO_RESPONSES
 from envs.hfo.tools.best_response import FAMILY_CHASES, best_response_table, rule_family
 from studies.variant_runner import with_role_fields
 
@@ -97,7 +97,7 @@ def _family_names() -> dict[str, str]:
     """Each designed response's name in the family (every designed response is a family rule)."""
     family = rule_family()
     by_rule = {rule: name for name, rule in family.items()}
-    return {t: by_rule[rule] for t, rule in DESIGNED_RESPONSES.items()}
+    return {t: by_rule[rule] for t, rule in FULL_HFO_RESPONSES.items()}
 
 
 def _team_rates(teams: dict[str, TeamStyle], episodes: int, seed: int) -> dict[str, list]:
@@ -112,7 +112,7 @@ def free_rule(col: dict[str, float], type_name: str) -> tuple[str, float, float]
     rule that no other type's designed response plays), that rule's margin (its rate minus the
     best of the other types' designed responses) and the type's own designed response's."""
     designed = _family_names()
-    others = [designed[o] for o in DESIGNED_RESPONSES if o != type_name]
+    others = [designed[o] for o in FULL_HFO_RESPONSES if o != type_name]
     best_other = max(col[r] for r in others)
     free = max((r for r in col if r not in others), key=col.__getitem__)
     return free, col[free] - best_other, col[designed[type_name]] - best_other
@@ -171,14 +171,14 @@ def validate(names: list[str], episodes: int, seed: int, screened: Path) -> list
     for name in names:
         variant = Variant.load(name)
         free = screens[name]["free_rule"]
-        rows = {"free": family[free], **{t: DESIGNED_RESPONSES[t] for t in DESIGNED_RESPONSES}}
+        rows = {"free": family[free], **{t: FULL_HFO_RESPONSES[t] for t in FULL_HFO_RESPONSES}}
         start = time.time()
         table = best_response_table(
             PRESET, episodes, types={name: variant.team()}, responses=rows, seed=seed
         )
         rates = _team_rates({name: variant.team()}, episodes, seed)
         rate = {r: float(table.rate[i, 0]) for i, r in enumerate(table.responses)}
-        others = [o for o in DESIGNED_RESPONSES if o != variant.type]
+        others = [o for o in FULL_HFO_RESPONSES if o != variant.type]
         best_other = max(rate[o] for o in others)
         se = math.sqrt(2 * 0.25 / episodes)  # a margin's standard error at most
         records.append(

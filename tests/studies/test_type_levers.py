@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from envs.hfo.responses import CHASES, DESIGNED_RESPONSES
+from envs.hfo.responses import CHASES, FULL_HFO_RESPONSES
 from envs.hfo.tools.best_response import rule_family
 
 ROOT = Path(__file__).parents[2]
@@ -42,9 +42,9 @@ def test_the_free_rule_is_the_best_rule_no_other_type_plays(study):
 
 def test_every_designed_response_is_a_family_rule(study):
     names = study._family_names()
-    assert set(names) == set(DESIGNED_RESPONSES)
+    assert set(names) == set(FULL_HFO_RESPONSES)
     family = rule_family()
-    assert all(family[names[t]] == rule for t, rule in DESIGNED_RESPONSES.items())
+    assert all(family[names[t]] == rule for t, rule in FULL_HFO_RESPONSES.items())
 
 
 def test_a_variant_sets_its_fields_in_its_roles_only(study):
@@ -67,7 +67,7 @@ def test_screen_then_validate_write_their_records(tmp_path, run_study):
     done = run_study("type_levers", "validate", *args)
     assert done.returncode == 0, done.stderr
     checked = json.loads((tmp_path / "validate" / "tm_layoff_to_agent.json").read_text())
-    assert set(checked["rates"]) == {"free", *DESIGNED_RESPONSES}
+    assert set(checked["rates"]) == {"free", *FULL_HFO_RESPONSES}
     assert checked["free_rule"] == record["free_rule"]  # the rule its screen found
     assert checked["screened"] == {"seed": 5, "episodes": 2, "chases": record["chases"]}
 

@@ -42,6 +42,7 @@ from envs.hfo.responses import (
     ON_BALL,
     DesignedResponse,
     ResponseRule,
+    designed_responses,
 )
 from envs.hfo.state import Status
 from envs.hfo.tools.play_style import play_episodes
@@ -302,18 +303,20 @@ def best_response_table(
 ) -> BestResponseTable:
     """Play every response with every type (``episodes`` per cell). ``types``: teammate type
     names, or teammate types by the name the table gives them (a variant of a built-in type
-    under its name, say). ``responses``: names of :data:`DESIGNED_RESPONSES` (and
-    ``"heuristic"``), or rules by name (None: the heuristic); default: all designed responses
+    under its name, say). ``responses``: names of the preset's designed responses
+    (:func:`~envs.hfo.responses.designed_responses`: limited HFO's or full HFO's) and
+    ``"heuristic"``, or rules by name (None: the heuristic); default: all designed responses
     and the heuristic."""
     names = list(types)
     specs = list(types.values()) if isinstance(types, Mapping) else names
+    designed = designed_responses(HFOConfig.preset(preset).num_offense)
     if responses is None:
-        responses = [*DESIGNED_RESPONSES, "heuristic"]
+        responses = [*designed, "heuristic"]
     if not isinstance(responses, Mapping):
-        unknown = [r for r in responses if r != "heuristic" and r not in DESIGNED_RESPONSES]
+        unknown = [r for r in responses if r != "heuristic" and r not in designed]
         if unknown:
-            raise ValueError(f"unknown responses {unknown}; known: {list(DESIGNED_RESPONSES)}")
-        responses = {r: DESIGNED_RESPONSES.get(r) for r in responses}
+            raise ValueError(f"unknown responses {unknown}; known: {list(designed)}")
+        responses = {r: designed.get(r) for r in responses}
     start = time.perf_counter()
     rows = []
     for name, rule in responses.items():

@@ -23,7 +23,13 @@ from envs.hfo.behaviors.offense.positions import positions
 from envs.hfo.behaviors.offense.style import CHASE_RULES
 from envs.hfo.params import HFOConfig
 from envs.hfo.physics import vec_norm
-from envs.hfo.responses import DESIGNED_RESPONSES, DesignedResponse, ResponseRule
+from envs.hfo.responses import (
+    DESIGNED_RESPONSES,
+    FULL_HFO_RESPONSES,
+    DesignedResponse,
+    ResponseRule,
+    designed_responses,
+)
 from envs.hfo.skills import intercept
 from envs.hfo.state import WorldState
 
@@ -193,8 +199,14 @@ def test_sampled_teams_are_seeded_and_draw_conventions():
 
 
 def test_every_built_in_type_has_a_designed_response_of_its_own():
-    assert set(DESIGNED_RESPONSES) == set(STYLES)
-    assert len(set(DESIGNED_RESPONSES.values())) == len(DESIGNED_RESPONSES)
+    for responses in (DESIGNED_RESPONSES, FULL_HFO_RESPONSES):
+        assert set(responses) == set(STYLES)
+        assert len(set(responses.values())) == len(responses)
+    # limited HFO's with two attackers, full HFO's with the supports on the pitch
+    assert designed_responses(2) is DESIGNED_RESPONSES
+    assert designed_responses(4) is FULL_HFO_RESPONSES
+    with pytest.raises(ValueError, match="num_offense = 0"):
+        designed_responses(0)
     with pytest.raises(ValueError, match="chase"):
         ResponseRule(chase="sometimes")
 

@@ -71,3 +71,21 @@ def test_the_role_swap_table_puts_each_types_role_0_beside_each_types_teammates(
     assert set(table.margins()) == {"striker", "presser"}
     with pytest.raises(ValueError, match="TeamStyle"):
         role_swap_table("limited", 1, types=["envs.hfo.behaviors.examples:KickAndRush"])
+
+
+def test_each_preset_plays_its_own_designed_responses(monkeypatch):
+    from envs.hfo.responses import FULL_HFO_RESPONSES
+    from envs.hfo.tools import best_response
+
+    played = []
+
+    def record(preset, make_policy, teammates, episodes, seed=0, device="cpu"):
+        played.append((preset, make_policy("paper", 1)))
+        return torch.zeros(len(teammates), dtype=torch.long)
+
+    monkeypatch.setattr(best_response, "play_policy", record)
+    for preset, responses in (("limited", DESIGNED_RESPONSES), ("full", FULL_HFO_RESPONSES)):
+        table = best_response_table(preset, 1, types=["soloist"], responses=["soloist"])
+        assert table.responses == ["soloist"]
+        assert played[-1][0] == preset and played[-1][1].rule == responses["soloist"]
+    assert DESIGNED_RESPONSES["soloist"] != FULL_HFO_RESPONSES["soloist"]
