@@ -1,7 +1,8 @@
 """Which rules of a family could be the types' designed responses: the best assignment.
 
 Given a family table (every rule with every type, ``python -m envs.hfo.tools.best_response
---family --json t.json``), :func:`assign_rules` gives each type a rule of its own, the rules all
+--family --json t.json``; a ``heuristic`` row is left out), :func:`assign_rules` gives each type
+a rule of its own, the rules all
 different, so that as many types as possible have a **margin** (its rule's rate with it minus
 the best rate of the other types' rules with it, as :meth:`BestResponseTable.margins` measures
 designed responses) of at least :data:`MARGIN`; among those, the largest sum of margins, each
@@ -99,9 +100,11 @@ def main() -> None:
     args = parser.parse_args()
     with open(args.table) as f:
         table = json.load(f)
-    rate = torch.tensor(table["goals"], dtype=torch.float64) / table["episodes"]
+    # the heuristic agent is a reference, not a rule a type could be given
+    rows = [i for i, name in enumerate(table["responses"]) if name != "heuristic"]
+    rate = torch.tensor(table["goals"], dtype=torch.float64)[rows] / table["episodes"]
     found = assign_rules(rate, args.top)
-    names = table["responses"]
+    names = [table["responses"][i] for i in rows]
     print(f"{found.cleared} of {len(found.margins)} margins >= {MARGIN}\n")
     print("| type | rule | own rate | margin |\n|---|---|---|---|")
     for t, (row, margin) in enumerate(zip(found.rules, found.margins)):

@@ -102,3 +102,24 @@ def test_best_response_plays_an_assignment_by_rule_name(tmp_path, monkeypatch, c
     assert best_response.named_rules(str(rules)) == {"own": DESIGNED_RESPONSES["soloist"]}
     assert table["responses"] == ["striker", "presser", "heuristic"]
     assert set(table["margins"]) == {"striker", "presser"}  # the assigned rules are designed
+
+
+def test_the_heuristic_row_is_never_assigned(tmp_path, monkeypatch, capsys):
+    import json
+    import sys
+
+    from envs.hfo.tools import assign_responses
+
+    # the heuristic is best with both types; the two rules each suit one
+    table = {
+        "responses": ["heuristic", "a", "b"],
+        "types": ["x", "y"],
+        "episodes": 100,
+        "goals": [[90, 90], [60, 10], [10, 60]],
+    }
+    path, out = tmp_path / "t.json", tmp_path / "a.json"
+    path.write_text(json.dumps(table))
+    monkeypatch.setattr(sys, "argv", ["assign_responses", str(path), "--json", str(out)])
+    assign_responses.main()
+    assert json.loads(out.read_text()) == {"x": "a", "y": "b"}
+    assert "2 of 2 margins" in capsys.readouterr().out

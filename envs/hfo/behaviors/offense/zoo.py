@@ -15,30 +15,31 @@ candidate ``CANDIDATES[name]`` of that search, field for field. They stand for a
 teams of different designs, not for the RoboCup teams of the paper.
 
 ================  ======================================  =========================================
-type              the teammates (roles 1-3)               what role 0 (the agent) does best
+type              the teammates (roles 1-3)               what role 0 (the agent) does best in
+                                                          limited HFO (full HFO: FULL_HFO_RESPONSES)
 ================  ======================================  =========================================
-``striker``       never chase; stay high in front of      win every loose ball, hold back, shoot
-                  goal and beyond the last defender;      first and pass when pressed
+``striker``       never chase; stay high in front of      win every loose ball; go to goal; give
+                  goal and beyond the last defender;      and go; shoot only within 10 m
                   shoot within 16 m; dribble 10 m; pass
                   only forward
 ``presser``       chase every loose ball; stand high and  never chase; move away from it; feed it
                   central as the target; shoot only       when it is nearer the goal
                   within 10 m; pass only when it beats
                   every defender by 3 cycles
-``target_man``    come short to the ball; never dribble;  never chase; come to it; feed it
-                  lay the ball off only within 9 m;
+``target_man``    come short to the ball; never dribble;  never chase; come to it; feed it; shoot
+                  lay the ball off only within 9 m;       only within 14 m
                   shoot from 32 m when safe
 ``dribbler``      carry the ball in 10 m dribbles; when   take the balls it is quickest to; go to
-                  pressed pass to the most advanced;      goal and shoot first
+                  pressed pass to the most advanced;      goal; feed it; dribble long
                   shoot only within 10 m; off the ball
                   15 m ahead of it, central
 ``playmaker``     drop 10 m behind the ball, central;     chase every ball; go to goal; give and go
                   never dribble; only passes of 15 m or
                   more; chase only on their side
-``soloist``       never pass; never chase; drop deep;     chase every ball, hold back, feed it
-                  dribble 3 m; shoot within 16 m
-``sharpshooter``  shoot from up to 32 m; chase only on    chase on its side, move away from it,
-                  their side; stand high and central;     shoot first
+``soloist``       never pass; never chase; drop deep;     chase every ball, hold back, feed it;
+                  dribble 3 m; shoot within 16 m          shoot within 18 m
+``sharpshooter``  shoot from up to 32 m; chase only on    chase every ball, hold back, shoot
+                  their side; stand high and central;     first within 18 m
                   lay the ball off only within 9 m
 ================  ======================================  =========================================
 
