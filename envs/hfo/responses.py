@@ -92,11 +92,12 @@ class ResponseRule:
 
 
 #: A designed response for each built-in type in limited HFO, by the type's name: the best
-#: assignment of distinct rules (:mod:`envs.hfo.tools.assign_responses`) among each type's four
-#: best of the 64 rules of :func:`~envs.hfo.tools.best_response.rule_family` and of their
-#: variants (each with ``shoot_distance`` 10, 14 or 18 m or ``dribble="long"``: ``best_response
-#: --vary``, 400 episodes per cell on seed 11), replayed at 2,000 episodes per cell on seed 0;
-#: the best-response table plays them on seed 1 (docs/results.md).
+#: assignment of distinct rules (:mod:`envs.hfo.tools.assign_responses`) on a 2,000-episode
+#: table (seed 0) of each type's four best rules among rules of
+#: :func:`~envs.hfo.tools.best_response.rule_family` and their variants (``best_response
+#: --vary``: shooting within 10, 14 or 18 m, long dribbles, then other shot, pass and hold
+#: fields; 400 episodes per cell on seeds 11 and 13); the best-response table plays them on
+#: seed 1 (docs/results.md).
 DESIGNED_RESPONSES: dict[str, ResponseRule] = {
     "striker": ResponseRule(
         chase="always",
@@ -104,6 +105,7 @@ DESIGNED_RESPONSES: dict[str, ResponseRule] = {
         on_ball="give_and_go",
         pass_reach=12.0,
         shoot_distance=10.0,
+        dribble="long",
     ),
     "presser": ResponseRule(chase="never", support="from_teammate", on_ball="feed"),
     "target_man": ResponseRule(
@@ -111,7 +113,7 @@ DESIGNED_RESPONSES: dict[str, ResponseRule] = {
     ),
     "dribbler": ResponseRule(chase="nearest", support="to_goal", on_ball="feed", dribble="long"),
     "playmaker": ResponseRule(
-        chase="always", support="to_goal", on_ball="give_and_go", pass_reach=12.0
+        chase="always", support="to_goal", on_ball="give_and_go", pass_reach=12.0, dribble="long"
     ),
     "soloist": ResponseRule(chase="always", support="stay", on_ball="feed", shoot_distance=18.0),
     "sharpshooter": ResponseRule(
