@@ -19,8 +19,8 @@ type              the teammates (roles 1-3)               what role 0 (the agent
                                                           limited HFO (full HFO: FULL_HFO_RESPONSES)
 ================  ======================================  =========================================
 ``striker``       never chase; stay high in front of      win every loose ball; go to goal; give
-                  goal and beyond the last defender;      and go; shoot only within 10 m
-                  shoot within 16 m; dribble 10 m; pass
+                  goal and beyond the last defender;      and go; shoot only within 10 m; dribble
+                  shoot within 16 m; dribble 10 m; pass   long
                   only forward
 ``presser``       chase every loose ball; stand high and  never chase; move away from it; feed it
                   central as the target; shoot only       when it is nearer the goal
@@ -33,8 +33,8 @@ type              the teammates (roles 1-3)               what role 0 (the agent
                   pressed pass to the most advanced;      goal; feed it; dribble long
                   shoot only within 10 m; off the ball
                   15 m ahead of it, central
-``playmaker``     drop 10 m behind the ball, central;     chase every ball; go to goal; give and go
-                  never dribble; only passes of 15 m or
+``playmaker``     drop 10 m behind the ball, central;     chase every ball; go to goal; give and
+                  never dribble; only passes of 15 m or   go; dribble long
                   more; chase only on their side
 ``soloist``       never pass; never chase; drop deep;     chase every ball, hold back, feed it;
                   dribble 3 m; shoot within 16 m          shoot within 18 m
