@@ -11,6 +11,14 @@ from envs.hfo.state import Command, Commands, WorldState
 
 
 @pytest.fixture
+def keep_threads():
+    """Restores torch's thread count after a test whose command line sets it (a tool's main)."""
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture
 def server() -> ServerParams:
     return ServerParams()
 

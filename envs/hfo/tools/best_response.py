@@ -20,7 +20,6 @@ alone), and with ``--role-swap`` the all-scripted role-swap table
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import itertools
 import json
@@ -292,6 +291,16 @@ def rule_variants(base: Mapping[str, str], changes: Sequence[str]) -> dict[str, 
     return out
 
 
+def varied_rules(base: Mapping[str, str], vary: Sequence[str]) -> dict[str, ResponseRule]:
+    """``{row: rule name}`` -> the rules, each followed by its variants by ``vary``
+    (:func:`rule_variants`), for the ``--vary`` options; SystemExit naming a bad change."""
+    try:
+        names = rule_variants(base, vary)
+    except ValueError as err:
+        raise SystemExit(f"--vary: {err}") from None
+    return {row: rule_variant(name) for row, name in names.items()}
+
+
 def best_response_table(
     preset: str,
     episodes: int,
@@ -376,15 +385,11 @@ def main() -> None:
             raise SystemExit("--rules names the rows to play: leave out --family and --responses")
         responses = {**named_rules(args.rules), "heuristic": None}
     if args.vary:
-        with open(args.rules) if args.rules else contextlib.nullcontext() as f:
-            base = json.load(f) if args.rules else {name: name for name in rule_family()}
-        try:
-            names = rule_variants(base, args.vary)
-        except ValueError as err:
-            raise SystemExit(f"--vary: {err}") from None
-        responses = {row: rule_variant(name) for row, name in names.items()}
         if args.rules:
-            responses["heuristic"] = None
+            with open(args.rules) as f:
+                responses = {**varied_rules(json.load(f), args.vary), "heuristic": None}
+        else:
+            responses = varied_rules({name: name for name in rule_family()}, args.vary)
     table = best_response_table(
         args.preset,
         args.episodes,

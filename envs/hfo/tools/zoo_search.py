@@ -55,8 +55,7 @@ from envs.hfo.tools.best_response import (
     best_response_table,
     named_rules,
     rule_family,
-    rule_variant,
-    rule_variants,
+    varied_rules,
 )
 
 __all__ = [
@@ -333,16 +332,11 @@ def _knobs(items: Sequence[str]) -> dict[str, float]:
 
 def _varied_rules(path: str, vary: Sequence[str]) -> dict[str, ResponseRule]:
     """The rules a JSON ``{row: rule name}`` names, each followed by its variants by ``vary``
-    (:func:`~envs.hfo.tools.best_response.rule_variants`); SystemExit naming a bad change."""
+    (:func:`~envs.hfo.tools.best_response.varied_rules`)."""
     if not vary:
         return named_rules(path)
     with open(path) as f:
-        base = json.load(f)
-    try:
-        names = rule_variants(base, vary)
-    except ValueError as err:
-        raise SystemExit(f"--vary: {err}") from None
-    return {row: rule_variant(name) for row, name in names.items()}
+        return varied_rules(json.load(f), vary)
 
 
 def _indices(spec: str) -> list[int]:

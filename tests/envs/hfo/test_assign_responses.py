@@ -73,7 +73,9 @@ def test_too_few_rules_are_refused():
         assign_rules(torch.rand(2, 3))
 
 
-def test_best_response_plays_an_assignment_by_rule_name(tmp_path, monkeypatch, capsys):
+def test_best_response_plays_an_assignment_by_rule_name(
+    tmp_path, monkeypatch, capsys, keep_threads
+):
     import json
     import sys
 
@@ -88,11 +90,7 @@ def test_best_response_plays_an_assignment_by_rule_name(tmp_path, monkeypatch, c
     out = tmp_path / "t.json"
     argv = ["best_response", "--rules", str(rules), "--episodes", "2", "--json", str(out)]
     monkeypatch.setattr(sys, "argv", argv)
-    threads = torch.get_num_threads()
-    try:
-        best_response.main()  # sets one thread
-    finally:
-        torch.set_num_threads(threads)
+    best_response.main()  # sets one thread
     table = json.loads(out.read_text())
     assert best_response.named_rules(str(rules)) == {
         "striker": best_response.rule_family()["never/stay/feed"],  # the family's, by name

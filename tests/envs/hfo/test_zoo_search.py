@@ -210,15 +210,13 @@ def test_the_search_refuses_a_variation_without_rules_or_of_an_unknown_field(tmp
     rules = tmp_path / "r.json"
     rules.write_text(json.dumps({"a": "nearest/to_goal/feed"}))
     monkeypatch.setattr(sys, "argv", [*argv, "reach=3", "--rules", str(rules)])
-    threads = torch.get_num_threads()
-    try:
-        with pytest.raises(SystemExit, match="--vary: 'reach' is not a field of ResponseRule"):
-            zoo_search.main()
-    finally:
-        torch.set_num_threads(threads)
+    with pytest.raises(SystemExit, match="--vary: 'reach' is not a field of ResponseRule"):
+        zoo_search.main()
 
 
-def test_the_best_response_table_refuses_a_variation_without_rules_to_vary(monkeypatch):
+def test_the_best_response_table_refuses_a_variation_without_rules_to_vary(
+    monkeypatch, keep_threads
+):
     import sys
 
     from envs.hfo.tools import best_response
@@ -227,9 +225,5 @@ def test_the_best_response_table_refuses_a_variation_without_rules_to_vary(monke
     with pytest.raises(SystemExit, match="--vary changes the rules --family or --rules plays"):
         best_response.main()
     monkeypatch.setattr(sys, "argv", ["best_response", "--family", "--vary", "reach=3"])
-    threads = torch.get_num_threads()
-    try:
-        with pytest.raises(SystemExit, match="--vary: 'reach' is not a field of ResponseRule"):
-            best_response.main()
-    finally:
-        torch.set_num_threads(threads)
+    with pytest.raises(SystemExit, match="--vary: 'reach' is not a field of ResponseRule"):
+        best_response.main()
