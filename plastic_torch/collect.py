@@ -2,7 +2,8 @@
 
 Works with any torchrl environment that follows the SMDP convention (``envs.hfo``'s env is one):
 each frame has ``next/decision`` (an option ended there), and ``next/option`` holds that option's
-start ``observation`` and ``teammates``, its ``action``, summed ``reward`` and ``cycles``; ``next``
+start ``observation`` and ``teammates`` (and, where the task has one, ``ball``: its x and y
+first), its ``action``, summed ``reward`` and ``cycles``; ``next``
 carries the observation, ``action_mask``, ``teammates``, ``done`` and ``status`` after it. Frames
 come from a torchrl :class:`~torchrl.collectors.Collector` (auto-resetting ended episodes).
 
@@ -76,23 +77,23 @@ def transitions_from_frames(frames: TensorDictBase, episode_id: torch.Tensor) ->
     idx = keep.nonzero().squeeze(1)
     option = nxt.get("option")[idx]
     sub = nxt[idx]
-    return TensorDict(
-        {
-            "observation": option.get("observation"),
-            "action": option.get("action").reshape(-1),
-            "reward": option.get("reward").reshape(-1),
-            "tau": option.get("cycles").reshape(-1),
-            "next_observation": sub.get("observation"),
-            "done": sub.get("done").reshape(-1),
-            "legal_next": sub.get("action_mask"),
-            "teammates": option.get("teammates"),
-            "next_teammates": sub.get("teammates"),
-            "status": sub.get("status").reshape(-1),
-            "teammate_type": sub.get("teammate_type").reshape(-1),
-            "episode": episode_id[idx],
-        },
-        batch_size=[idx.numel()],
-    )
+    fields = {
+        "observation": option.get("observation"),
+        "action": option.get("action").reshape(-1),
+        "reward": option.get("reward").reshape(-1),
+        "tau": option.get("cycles").reshape(-1),
+        "next_observation": sub.get("observation"),
+        "done": sub.get("done").reshape(-1),
+        "legal_next": sub.get("action_mask"),
+        "teammates": option.get("teammates"),
+        "next_teammates": sub.get("teammates"),
+        "status": sub.get("status").reshape(-1),
+        "teammate_type": sub.get("teammate_type").reshape(-1),
+        "episode": episode_id[idx],
+    }
+    if "ball" in option:
+        fields["ball"] = option.get("ball")
+    return TensorDict(fields, batch_size=[idx.numel()])
 
 
 def _play_shard(
@@ -351,6 +352,13 @@ def load_transitions(
     folder = Path(folder)
     shards = finished_shards(folder, env_version, inputs, require)
     parts = [TensorDict.load_memmap(str(folder / name)) for name in shards]
+    names, keys = list(shards), [set(p.keys()) for p in parts]
+    odd = [name for name, k in zip(names, keys, strict=True) if k != keys[0]]
+    if odd:
+        raise ValueError(
+            f"{folder}: shards {odd} hold other entries than {names[0]} (collected by another "
+            "version of the code); delete the folder and collect again"
+        )
     return torch.cat([p.to_tensordict() for p in parts])
 
 

@@ -14,7 +14,10 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-__all__ = ["TaskSpec"]
+__all__ = ["MODEL_QUERIES", "TaskSpec"]
+
+#: What a teammate model matches on (:meth:`TaskSpec.model_inputs`).
+MODEL_QUERIES = ("state", "ball_relative")
 
 
 @dataclass(frozen=True)
@@ -68,12 +71,43 @@ class TaskSpec:
         """``[T * K]`` bool: which components of the teammates' states are orientations."""
         return torch.tensor(self.teammate_is_angle * self.num_teammates)
 
-    def model_inputs(self, observation: torch.Tensor, teammates: torch.Tensor) -> torch.Tensor:
-        """A teammate model's matching state: ``[N, F]`` features and ``[N, T * K]`` teammates
-        -> ``[N, F + T * K]``, the teammates' components divided by their scales (the paper's
-        limited features alone do not say where the teammate is, and where it is decides where
-        it goes)."""
-        return torch.cat((observation, teammates / self.scale(teammates)), dim=-1)
+    def model_inputs(
+        self,
+        observation: torch.Tensor,
+        teammates: torch.Tensor,
+        ball: torch.Tensor | None = None,
+        query: str = "state",
+    ) -> torch.Tensor:
+        """A teammate model's matching state.
+
+        ``query = "state"``: ``[N, F]`` features and ``[N, T * K]`` teammates -> ``[N, F + T * K]``,
+        the teammates' components divided by their scales (the paper's limited features alone
+        do not say where the teammate is, and where it is decides where it goes).
+
+        ``query = "ball_relative"``: the same with each teammate's position taken from the ball
+        ``ball`` ``[N, >= 2]`` (its x and y first, in the teammates' frame), then the ball's
+        position itself, divided by the position scales -> ``[N, F + T * K + 2]``: where the
+        teammates stand to the ball, which the scripted teams' conventions key on.
+        """
+        if query not in MODEL_QUERIES:
+            raise ValueError(f"model query {query!r}: one of {MODEL_QUERIES}")
+        scale = self.scale(teammates)
+        if query == "state":
+            return torch.cat((observation, teammates / scale), dim=-1)
+        if ball is None:
+            raise ValueError(
+                "model query 'ball_relative' needs the ball's position at each decision; these "
+                "transitions hold none (collected before the environment recorded it in "
+                "option/ball): collect again"
+            )
+        xy = list(self.position_components)
+        ball_xy = ball[..., :2].to(teammates.dtype)  # [N, 2]
+        per_mate = teammates.reshape(*teammates.shape[:-1], self.num_teammates, self.components)
+        offset = torch.zeros_like(per_mate)
+        offset[..., xy] = ball_xy.unsqueeze(-2)
+        relative = (per_mate - offset).reshape(teammates.shape)
+        ball_scale = scale[xy]  # the first teammate's x and y scales
+        return torch.cat((observation, relative / scale, ball_xy / ball_scale), dim=-1)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -160,7 +160,12 @@ def run_trials(
             rows = decision.nonzero().squeeze(1)
             at = rows.to(device)
             option = out.get("option")[at]
-            s = spec.model_inputs(option.get("observation"), option.get("teammates"))
+            s = spec.model_inputs(
+                option.get("observation"),
+                option.get("teammates"),
+                option.get("ball", None),
+                library.model_query,
+            )
             p = library.likelihoods(s, option.get("teammates"), out.get("teammates")[at])
             likelihood = torch.zeros(n, len(library))
             likelihood[rows] = p.T.cpu()  # [E, H] -> [H, E]

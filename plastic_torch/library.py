@@ -182,6 +182,17 @@ class PolicyLibrary:
         """Q values [E, B, A] of every entry (in ``names`` order) for features x [B, F]."""
         return torch.stack([e.q.q_values(x) for e in self._values()])
 
+    @property
+    def model_query(self) -> str:
+        """What the entries' teammate models match on (their ``query``; one for all)."""
+        queries = {e.name: e.model.config.query for e in self._values() if e.model is not None}
+        if len(set(queries.values())) > 1:
+            raise ValueError(
+                f"the entries' teammate models match on different states {queries}; "
+                "a library's models must share one query"
+            )
+        return next(iter(queries.values()), "state")
+
     @torch.no_grad()
     def likelihoods(self, s: Tensor, x: Tensor, x_next: Tensor) -> Tensor:
         """P [E, B] of the observed teammate move under every entry's teammate model.

@@ -79,7 +79,7 @@ def capacity_study(
         for j, name in enumerate(names):
             test = splits[name][1]
             x, x_next = test["teammates"].float(), test["next_teammates"].float()
-            s = spec.model_inputs(test["observation"].float(), x)
+            s = spec.model_inputs(test["observation"].float(), x, test.get("ball", None), cfg.query)
             log_p = torch.stack([m.log_likelihood(s, x, x_next) for m in models])  # [E, n]
             top1 += float((log_p.argmax(dim=0) == j).float().mean())
             episode, inverse = test["episode"].unique(return_inverse=True)
@@ -92,7 +92,9 @@ def capacity_study(
             error += float((moved - actual).norm(dim=-1).mean())
         probe = splits[names[0]][1][:queries]
         x = probe["teammates"].float()
-        s = spec.model_inputs(probe["observation"].float(), x)
+        s = spec.model_inputs(
+            probe["observation"].float(), x, probe.get("ball", None), config.query
+        )
         times = []
         for _ in range(5):
             t = time.perf_counter()

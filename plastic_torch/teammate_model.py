@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import Tensor, nn
 
+from plastic_torch.contract import MODEL_QUERIES
 from plastic_torch.matmul_search import augmented_stores, nearest_rows
 
 DISTANCE_SIGMA = 4.0  # metres, the paper's noise model for distance differences
@@ -67,6 +68,12 @@ class TeammateModelConfig:
     neighbour's move applied to the current teammates."""
     neighbors: int = 1
     """k nearest stored states averaged into the prediction (the paper: 1)."""
+    query: str = "state"
+    """What the model matches on (:meth:`plastic_torch.contract.TaskSpec.model_inputs`):
+    ``state``, the features and the teammates (the paper's state, with the teammates added);
+    ``ball_relative``, the teammates' positions from the ball and the ball's position (a
+    variant; it pairs with ``prediction = "displacement"``, as the stored next states are where
+    the teammates went from other ball positions)."""
     compute_mode: str = "donot_use_mm_for_euclid_dist"
     """torch.cdist mode; the default is exact per pair, so any chunk size gives the same result.
     ``use_mm_for_euclid_dist`` ranks the stored rows by one matmul per block instead (fast; the
@@ -85,6 +92,10 @@ class TeammateModelConfig:
             raise ValueError(
                 f"TeammateModelConfig.prediction must be one of {PREDICTIONS}, "
                 f"got {self.prediction!r}"
+            )
+        if self.query not in MODEL_QUERIES:
+            raise ValueError(
+                f"TeammateModelConfig.query must be one of {MODEL_QUERIES}, got {self.query!r}"
             )
         if isinstance(self.neighbors, bool) or not isinstance(self.neighbors, int):
             raise ValueError(

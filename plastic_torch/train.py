@@ -43,6 +43,7 @@ def fit_teammate_model(
 ) -> NearestNeighborModel:
     """The nearest-neighbour model of the teammates' next states."""
     teammates = data["teammates"].float()
-    states = spec.model_inputs(data["observation"].float(), teammates)
+    ball = data.get("ball", None)
+    states = spec.model_inputs(data["observation"].float(), teammates, ball, config.query)
     model = NearestNeighborModel(states.shape[1], spec.is_angle(), config)
     return model.fit(states, teammates, data["next_teammates"].float())

@@ -44,8 +44,8 @@ Observation Space:
     episode_cycle       [B, 1]     cycles since the episode started
     decision            [B, 1]     a new action is asked for (always, in sync mode)
     option              [B]        the option that just ended: ``observation``,
-                                   ``teammates`` (at its start), ``action``,
-                                   ``reward`` (summed), ``cycles``
+                                   ``teammates`` and ``ball`` (at its start),
+                                   ``action``, ``reward`` (summed), ``cycles``
     ==================  =========  ====================================================
 
     F = 5 + 3T for the ``paper`` feature set (limited: 8) and 5 + 5T for ``hfo`` (full: 20).
@@ -236,8 +236,9 @@ class HFOEnv(EnvBase):
         self._opt = OptionState.idle(num_envs, self.device)
         self._decide = torch.ones(num_envs, dtype=torch.bool, device=self.device)
         self._start = OptionStart.zeros(B, F, T, self.device)
-        # the observation and teammates of the last observation (what a decision starts from)
-        self._last = (self._start.observation, self._start.teammates)
+        # the observation, teammates and ball of the last observation (what a decision starts
+        # from)
+        self._last = (self._start.observation, self._start.teammates, self._start.ball)
         self._features: tuple[torch.Tensor, torch.Tensor] | None = None  # each [B, F]
         self._paths = FastPaths(self) if fast_paths else DirectPaths(self)
         self._starts = StartPool(self, max(256, num_envs // 4), with_features=fast_paths)
@@ -325,7 +326,7 @@ class HFOEnv(EnvBase):
         action, illegal = self.actions.legalize(
             action, has_ball, deciding, raises=self.illegal_action == "raise"
         )
-        start, (last_observation, last_teammates) = self._start, self._last
+        start, (last_observation, last_teammates, last_ball) = self._start, self._last
         rows = deciding.nonzero().squeeze(1)  # [K]: row copies beat a masked where over [B, F]
         started = deciding[:, None]
         self._opt = begin_options(
@@ -336,6 +337,7 @@ class HFOEnv(EnvBase):
         self._start = start = OptionStart(
             observation=start.observation.index_copy(0, rows, last_observation[rows]),
             teammates=start.teammates.index_copy(0, rows, last_teammates[rows]),
+            ball=start.ball.index_copy(0, rows, last_ball[rows]),
             action=torch.where(deciding, action, start.action),
             reward=torch.where(started, 0.0, start.reward) + reward[:, None],
             cycles=torch.where(started, 0, start.cycles) + cycles[:, None],
@@ -422,7 +424,7 @@ class HFOEnv(EnvBase):
         """The observation tensordict of ``entries`` and ``option``; the action spec's mask and
         the start of the next decisions follow it."""
         self.action_spec.update_mask(entries["action_mask"])
-        self._last = (entries["observation"], entries["teammates"])
+        self._last = (entries["observation"], entries["teammates"], entries["ball"])
         out = TensorDict(entries, batch_size=self.batch_size, device=self.device)
         out.set("option", option)
         return out

@@ -41,6 +41,7 @@ def make_specs(
             option=Composite(
                 observation=Bounded(-1.0, 1.0, shape=(B, F), device=device),
                 teammates=Unbounded(shape=(B, 3 * T), device=device),
+                ball=Unbounded(shape=(B, 4), device=device),
                 action=Categorical(A, shape=(B,), device=device),
                 reward=Unbounded(shape=(B, 1), device=device),
                 cycles=Unbounded(**count),
@@ -88,6 +89,7 @@ class OptionStart:
 
     observation: torch.Tensor  # [B, F] the features at its decision
     teammates: torch.Tensor  # [B, 3T] the teammates then
+    ball: torch.Tensor  # [B, 4] the ball then: x, y (m), velocity (m/cycle)
     action: torch.Tensor  # [B] long
     reward: torch.Tensor  # [B, 1]
     cycles: torch.Tensor  # [B, 1] int64
@@ -97,6 +99,7 @@ class OptionStart:
         return cls(
             observation=torch.zeros(B, F, device=device),
             teammates=torch.zeros(B, 3 * T, device=device),
+            ball=torch.zeros(B, 4, device=device),
             action=torch.zeros(B, dtype=torch.long, device=device),
             reward=torch.zeros(B, 1, device=device),
             cycles=torch.zeros(B, 1, dtype=torch.int64, device=device),

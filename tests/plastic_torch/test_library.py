@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import pytest
 import torch
@@ -108,6 +109,21 @@ def test_a_model_spec_without_a_prediction_field_loads_as_the_displacement_form(
     loaded = PolicyLibrary.load(path, device="cpu")
     assert loaded["agent2d"].model.config.prediction == "displacement"
     assert loaded["helios"].model.config.prediction == "next_state"
+
+
+def test_the_models_query_is_saved_one_per_library_and_state_when_unrecorded(tmp_path):
+    lib = make_library()
+    assert lib.model_query == "state"
+    for entry in lib.entries.values():
+        entry.model.config = replace(entry.model.config, query="ball_relative")
+    path = lib.save(tmp_path / "lib")
+    assert PolicyLibrary.load(path, device="cpu").model_query == "ball_relative"
+    spec_file = path / "agent2d" / "model.json"
+    spec = json.loads(spec_file.read_text())
+    del spec["config"]["query"]  # as written before models had one
+    spec_file.write_text(json.dumps(spec))
+    with pytest.raises(ValueError, match="match on different states"):
+        _ = PolicyLibrary.load(path, device="cpu").model_query
 
 
 def test_load_maps_tensors_to_the_device(tmp_path):

@@ -283,6 +283,8 @@ def test_errors_are_clear():
         TeammateModelConfig(compute_mode="fast")
     with pytest.raises(ValueError, match="prediction must be one of"):
         TeammateModelConfig(prediction="delta")
+    with pytest.raises(ValueError, match=r"query must be one of \('state', 'ball_relative'\)"):
+        TeammateModelConfig(query="ball")
     with pytest.raises(ValueError, match="neighbors must be >= 1"):
         TeammateModelConfig(neighbors=0)
     with pytest.raises(ValueError, match="neighbors must be an int"):

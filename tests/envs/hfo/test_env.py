@@ -52,6 +52,26 @@ def test_async_options_add_up_to_the_episode_returns():
         assert by_step < -900 or by_step > 400  # every episode ends with the -1000 / +1000
 
 
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_an_option_records_the_teammates_and_the_ball_at_its_decision(mode):
+    env = make_env("full", num_envs=24, seed=4, mode=mode)
+    policy = RandomLegalPolicy(5)
+    td = env.reset()
+    at_decision = {key: td[key].clone() for key in ("teammates", "ball")}
+    checked = 0
+    for _ in range(60):
+        decided = td["decision"].reshape(-1, 1)
+        for key in at_decision:  # what each episode's running option began with
+            at_decision[key] = torch.where(decided, td[key], at_decision[key])
+        out = env.step(policy(td))["next"]
+        ended = out["decision"].reshape(-1)
+        for key, value in at_decision.items():
+            assert torch.equal(out["option", key][ended], value[ended])
+        checked += int(ended.sum())
+        td = env.reset(out.set("_reset", out["done"].clone())) if out["done"].any() else out
+    assert checked > 24 * 10
+
+
 @pytest.mark.parametrize("caller", ["as_returned", "written_in_place", "replaced", "types_changed"])
 def test_partial_reset_merges_like_torchrl(caller):
     """HFOEnv merges a partial reset by row copies, taking whole the entries the caller still

@@ -15,7 +15,9 @@ import torch
 from tensordict import TensorDict
 
 from envs.hfo.env import ENV_VERSION, make_env
+from envs.hfo.params import HFOConfig
 from envs.hfo.reference_agents import RandomLegalPolicy
+from envs.hfo.task import task_facts
 from plastic_torch.collect import (
     CollectConfig,
     collect_type,
@@ -23,7 +25,13 @@ from plastic_torch.collect import (
     missing_shards,
     write_shard,
 )
-from plastic_torch.library import LibraryError, PolicyLibrary
+from plastic_torch.contract import TaskSpec
+from plastic_torch.evaluate import run_trials
+from plastic_torch.library import LibraryEntry, LibraryError, LibraryMeta, PolicyLibrary
+from plastic_torch.q_function import QConfig
+from plastic_torch.selectors import make_selector
+from plastic_torch.teammate_model import TeammateModelConfig
+from plastic_torch.train import fit_teammate_model
 from tests.plastic_torch.app.tiny_experiment import tiny_config
 
 REPO = Path(__file__).parents[3]
@@ -50,6 +58,74 @@ def test_collect_gives_exactly_the_requested_episodes(tmp_path):
     # a second run finds everything done and adds nothing
     collect_type(tmp_path, "playmaker", factory, RandomLegalPolicy(0), config, **collect)
     assert len(load_transitions(tmp_path / "playmaker")) == len(data)
+
+
+def limited_spec() -> TaskSpec:
+    facts = task_facts(HFOConfig.preset("limited"), None, "limited")
+    facts.pop("builtin_teammates")
+    return TaskSpec(**facts)
+
+
+def test_a_ball_relative_teammate_model_from_collected_data_runs_plastic(tmp_path):
+    config = CollectConfig(episodes=40, num_envs=40, shard_episodes=40, frames_per_batch=16)
+    spec, names = limited_spec(), ("playmaker", "soloist")
+    data = {}
+    for name in names:
+
+        def make(seed, num_envs, name=name):
+            return make_env("limited", num_envs=num_envs, seed=seed, teammates=name, mode="async")
+
+        collect_type(tmp_path, name, make, RandomLegalPolicy(0), config, log=lambda _: None)
+        data[name] = load_transitions(tmp_path / name)
+    episode = data["playmaker"]["episode"]  # rows of the episodes interleave
+    first = torch.full((40,), len(episode)).scatter_reduce(
+        0, episode, torch.arange(len(episode)), reduce="amin"
+    )
+    ball = data["playmaker"]["ball"]  # [N, 4] at each decision
+    assert ball.shape == (len(data["playmaker"]), 4)
+    assert (ball[first, 0] >= 0).all() and (ball[first, 0] <= 13.125).all()  # the HFO start
+    model_config = TeammateModelConfig(query="ball_relative", prediction="displacement")
+    models = {n: fit_teammate_model(data[n], model_config, spec) for n in names}
+    own = data["playmaker"]
+    s = spec.model_inputs(own["observation"], own["teammates"], own["ball"], "ball_relative")
+    assert models["playmaker"].state_dim == spec.num_features + 3 + 2
+    # each stored decision is its own nearest neighbour: its own move, P = 1
+    p = models["playmaker"].likelihood(s, own["teammates"], own["next_teammates"])
+    assert torch.allclose(p, torch.ones_like(p))
+    meta = LibraryMeta("paper", spec.num_features, spec.num_actions, 1, "limited")
+    q = QConfig().build(spec.num_features, spec.num_actions)
+    library = PolicyLibrary(meta, [LibraryEntry(n, q, models[n]) for n in names])
+    assert library.model_query == "ball_relative"
+
+    def make_trials(seed, num_envs, types):
+        return make_env(
+            "limited",
+            num_envs=num_envs,
+            seed=seed,
+            teammates=list(names),
+            teammate_types=types,
+            mode="async",
+        )
+
+    selector = make_selector("plastic", len(names), 2, seed=0)
+    types = torch.tensor([0, 1] * 4)
+    result = run_trials(make_trials, library, selector, types, 2, seed=3, spec=spec)
+    assert result.beliefs is not None
+    assert torch.allclose(result.beliefs.sum(-1), torch.ones(8, 2))
+    assert not torch.allclose(result.beliefs, torch.full_like(result.beliefs, 0.5))  # it learnt
+    # data without the ball cannot feed a ball-relative model, and say so
+    with pytest.raises(ValueError, match="needs the ball's position"):
+        fit_teammate_model(own.exclude("ball"), model_config, spec)
+
+
+def test_shards_of_different_entries_are_refused_by_name(tmp_path):
+    config = CollectConfig(episodes=20, num_envs=16, shard_episodes=10, frames_per_batch=8)
+    folder = tmp_path / "playmaker"
+    write_shard(folder, config, 0, TensorDict({"x": torch.arange(5.0)}, [5]))
+    both = TensorDict({"x": torch.arange(3.0), "ball": torch.zeros(3, 4)}, [3])
+    write_shard(folder, config, 1, both)
+    with pytest.raises(ValueError, match=r"shards \['shard_00001'\] hold other entries"):
+        load_transitions(folder)
 
 
 def test_collect_refuses_a_folder_with_other_settings(tmp_path):
