@@ -10,7 +10,9 @@ uniform subset of ``capacity`` transitions), then tested on held-out episodes of
 * ``episode_top1``: fraction of held-out episodes whose own type's model has the highest summed
   log-likelihood over the episode;
 * ``belief_true``: PLASTIC's belief (Algorithm 1, eta, uniform prior) in the true type after
-  one held-out episode, averaged over episodes (chance: 1 / types).
+  one held-out episode, averaged over episodes (chance: 1 / types);
+* ``belief_top1``: fraction of held-out episodes after which that belief is highest in the true
+  type (PLASTIC's top pick after one episode).
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ def capacity_study(
         started = time.perf_counter()
         models = [fit_teammate_model(splits[n][0], cfg, spec) for n in names]
         fit_s = time.perf_counter() - started
-        top1 = episode_top1 = belief_true = error = 0.0
+        top1 = episode_top1 = belief_true = belief_top1 = error = 0.0
         for j, name in enumerate(names):
             test = splits[name][1]
             x, x_next = test["teammates"].float(), test["next_teammates"].float()
@@ -85,7 +87,9 @@ def capacity_study(
             episode, inverse = test["episode"].unique(return_inverse=True)
             summed = torch.zeros(len(names), len(episode)).index_add_(1, inverse, log_p)
             episode_top1 += float((summed.argmax(dim=0) == j).float().mean())
-            belief_true += float(_per_episode_beliefs(log_p, test["episode"], eta)[:, j].mean())
+            belief = _per_episode_beliefs(log_p, test["episode"], eta)  # [G, E]
+            belief_true += float(belief[:, j].mean())
+            belief_top1 += float((belief.argmax(dim=1) == j).float().mean())
             xy = list(spec.position_components)
             moved = models[j].predict(s, x).reshape(len(s), -1, spec.components)[..., xy]
             actual = x_next.reshape(len(s), -1, spec.components)[..., xy]
@@ -112,6 +116,7 @@ def capacity_study(
                 "top1": round(top1 / e, 3),
                 "episode_top1": round(episode_top1 / e, 3),
                 "belief_true": round(belief_true / e, 3),
+                "belief_top1": round(belief_top1 / e, 3),
                 "chance": round(1 / e, 3),
             }
         )

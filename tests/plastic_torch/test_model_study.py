@@ -55,5 +55,6 @@ def test_models_that_move_differently_are_told_apart():
     assert record["top1"] == 1.0 and record["episode_top1"] == 1.0
     # 4 decisions per episode, the wrong model's P = exp(-0.5 (12/4)^2) ~ 0.011: loss ~1
     assert record["belief_true"] == pytest.approx(1 / (1 + 0.9**4), abs=1e-3)
+    assert record["belief_top1"] == 1.0  # 0.6 against 0.4: the top pick is right
     with pytest.raises(ValueError, match="hold out"):
         split_episodes(data["left"], 100)
