@@ -43,8 +43,17 @@ def run(exp: ExperimentConfig, run_dir: RunDir) -> Path:
         "top-1 per decision",
         "top-1 per episode",
         "PLASTIC belief in the true type after 1 episode",
+        "... highest in the true type",
     ]
-    keys = ("stored", "query_ms", "position_error_m", "top1", "episode_top1", "belief_true")
+    keys = (
+        "stored",
+        "query_ms",
+        "position_error_m",
+        "top1",
+        "episode_top1",
+        "belief_true",
+        "belief_top1",
+    )
     table = markdown_table(header, [[r[k] for k in keys] for r in records])
     title = f"# Teammate-model capacity ({exp.name}; {settings.test_episodes} held-out episodes"
     text = (
