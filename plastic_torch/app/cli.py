@@ -100,6 +100,7 @@ FLAGS: dict[str, dict[str, str]] = {
     "identify": {
         **_COMMON,
         "--episodes": "identify.episodes",
+        "--train-episodes": "identify.train_episodes",
         "--seed": "identify.seed",
         "--out": "identify.out",
         "--agent": "identify.agent",

@@ -265,7 +265,10 @@ class IdentifySettings(_ReportSettings):
     nearest-neighbour classifier, trained on ``seed``, tested on ``seed + 1``)."""
 
     episodes: int = 300
-    """Episodes per type, for training and again for testing."""
+    """Episodes per type, for testing (and for training, unless ``train_episodes``)."""
+    train_episodes: int | None = None
+    """Episodes per type the classifier is trained on (None: ``episodes``); its accuracy grows
+    with them."""
     agent: str = "heuristic"
     """The agent that plays beside the teammates: 'heuristic' or 'random'."""
 
@@ -273,6 +276,8 @@ class IdentifySettings(_ReportSettings):
         super().__post_init__()
         if self.agent not in ("heuristic", "random"):
             raise ValueError(f"identify.agent = {self.agent!r}; allowed: 'heuristic', 'random'")
+        if self.train_episodes is not None and self.train_episodes < 1:
+            raise ValueError(f"identify.train_episodes = {self.train_episodes}: must be >= 1")
 
 
 @dataclass(frozen=True)

@@ -138,7 +138,9 @@ def identify(exp: ExperimentConfig) -> Path:
 
     s = exp.identify
     types = tuple(exp.env.teammates)
-    result = identifiability(exp.preset, s.episodes, types, s.seed, s.agent, exp.device)
+    result = identifiability(
+        exp.preset, s.episodes, types, s.seed, s.agent, exp.device, s.train_episodes
+    )
     default = RUNS / "identify" / f"{exp.name}.md"
     return _report(result.to_markdown(), result.to_json(), s.out, default)
 

@@ -8,7 +8,10 @@ seed train a k-nearest-neighbour classifier (``torch.cdist`` on standardised fea
 episodes of another seed are classified per decision (the majority of the k neighbours) and per
 episode (the type with the largest summed log-frequency over the episode's decisions).
 
-``python -m envs.hfo.tools.identify --preset limited --episodes 300``
+The classifier's accuracy is a lower bound on how identifiable the types are, and it grows with
+its training episodes (``--train-episodes``; the test set stays ``--episodes`` per type).
+
+``python -m envs.hfo.tools.identify --preset limited --episodes 500 --train-episodes 2000``
 """
 
 from __future__ import annotations
@@ -119,11 +122,13 @@ class Identifiability:
     confusion: torch.Tensor  # [T, T] episodes: true type (row) classified as (column)
     decisions: int
     episodes: int
+    train_episodes: int = 0  # per type
 
     def to_markdown(self) -> str:
         lines = [
             f"Per decision {self.per_decision:.3f} ({self.decisions} decisions), per episode "
-            f"{self.per_episode:.3f} ({self.episodes} episodes), {self.preset} HFO.",
+            f"{self.per_episode:.3f} ({self.episodes} episodes), {self.preset} HFO; trained on "
+            f"{self.train_episodes} episodes per type.",
             "",
             "| true \\ classified | " + " | ".join(self.types) + " |",
             "|---" * (len(self.types) + 1) + "|",
@@ -142,6 +147,7 @@ class Identifiability:
             "confusion": self.confusion.tolist(),
             "decisions": self.decisions,
             "episodes": self.episodes,
+            "train_episodes": self.train_episodes,
         }
 
 
@@ -165,11 +171,17 @@ def identifiability(
     seed: int = 0,
     agent: str = "heuristic",
     device: str = "cpu",
+    train_episodes: int | None = None,
 ) -> Identifiability:
-    """Train on ``episodes`` episodes per type of seed ``seed``, test on as many of ``seed + 1``
-    (the env on ``device``; the classifier on the CPU)."""
+    """Train on ``train_episodes`` (None: ``episodes``) episodes per type of seed ``seed``, test
+    on ``episodes`` of ``seed + 1`` (the env on ``device``; the classifier on the CPU)."""
     n = len(teammates)
-    train = record_decisions(preset, teammates, episodes, seed, agent, device=device)
+    train_episodes = episodes if train_episodes is None else train_episodes
+    if min(episodes, train_episodes) < 1:
+        raise ValueError(
+            f"identify: episodes {episodes} and train_episodes {train_episodes} must be >= 1"
+        )
+    train = record_decisions(preset, teammates, train_episodes, seed, agent, device=device)
     test = record_decisions(preset, teammates, episodes, seed + 1, agent, device=device)
     votes, predicted = classify(train, test, n)
     per_decision = float((predicted == test.types).double().mean())
@@ -188,19 +200,27 @@ def identifiability(
         confusion,
         len(test.types),
         len(ids),
+        train_episodes,
     )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="limited")
-    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--episodes", type=int, default=300, help="test episodes per type")
+    parser.add_argument("--train-episodes", type=int, help="per type (default: --episodes)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--agent", choices=("heuristic", "random"), default="heuristic")
     parser.add_argument("--json")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    result = identifiability(args.preset, args.episodes, seed=args.seed, agent=args.agent)
+    result = identifiability(
+        args.preset,
+        args.episodes,
+        seed=args.seed,
+        agent=args.agent,
+        train_episodes=args.train_episodes,
+    )
     print(result.to_markdown())
     if args.json:
         with open(args.json, "w") as f:

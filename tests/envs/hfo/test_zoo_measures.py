@@ -7,7 +7,7 @@ import torch
 
 from envs.hfo.responses import DESIGNED_RESPONSES, DesignedResponse
 from envs.hfo.tools.best_response import BestResponseTable, best_response_table, play_policy
-from envs.hfo.tools.identify import Decisions, classify, record_decisions
+from envs.hfo.tools.identify import Decisions, classify, identifiability, record_decisions
 
 
 def test_a_table_reads_margins_and_the_value_of_knowing_the_type():
@@ -50,6 +50,14 @@ def test_the_classifier_separates_separable_types():
     test = Decisions(centres[types] + torch.randn(300, 2, generator=g), types, torch.arange(300))
     votes, predicted = classify(train, test, 3)
     assert votes.shape == (300, 3) and float((predicted == types).double().mean()) > 0.98
+
+
+def test_identifiability_trains_and_tests_on_the_episodes_asked_for():
+    result = identifiability("limited", 2, ("striker", "presser"), train_episodes=3)
+    assert (result.episodes, result.train_episodes) == (4, 3)
+    assert int(result.confusion.sum()) == 4
+    with pytest.raises(ValueError, match="train_episodes 0 must be >= 1"):
+        identifiability("limited", 2, ("striker",), train_episodes=0)
 
 
 def test_recorded_decisions_belong_to_finished_episodes_of_each_type():

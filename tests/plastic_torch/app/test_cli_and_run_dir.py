@@ -181,9 +181,11 @@ def test_the_zoo_measures_run_from_the_cli_on_the_configured_types(tmp_path):
     assert table["types"] == ["striker", "presser"] and table["episodes"] == 4
     assert table["responses"][-1] == "heuristic" and len(table["goals"]) == 8
     out = tmp_path / "identify.md"
-    main(["identify", "--config", str(config), "--episodes", "3", "--out", str(out)])
+    flags = ["--episodes", "3", "--train-episodes", "5", "--out", str(out)]
+    main(["identify", "--config", str(config), *flags])
     result = json.loads(out.with_suffix(".json").read_text())
     assert result["types"] == ["striker", "presser"] and result["episodes"] == 6
+    assert result["train_episodes"] == 5
     assert 0.0 <= result["per_episode"] <= 1.0
     with pytest.raises(SystemExit):
         main(["identify", "--config", str(config), "--agent", "clever"])
