@@ -30,6 +30,9 @@ from plastic_torch.train import fit_teammate_model
 
 __all__ = ["capacity_study", "split_episodes"]
 
+#: held-out decisions queried at once (the k-nearest search holds [block, chunk_size] distances)
+QUERY_BLOCK = 2048
+
 
 def split_episodes(data: TensorDict, test_episodes: int) -> tuple[TensorDict, TensorDict]:
     """(train, test): the test part holds the last ``test_episodes`` episode ids."""
@@ -38,6 +41,13 @@ def split_episodes(data: TensorDict, test_episodes: int) -> tuple[TensorDict, Te
         raise ValueError(f"only {cut + test_episodes} episodes; cannot hold out {test_episodes}")
     test = data["episode"] >= cut
     return data[~test], data[test]
+
+
+def _blocked(query, *rows: torch.Tensor) -> torch.Tensor:
+    """``query(*rows)`` over blocks of :data:`QUERY_BLOCK` rows, concatenated: the same result,
+    with the search's memory bounded by the block rather than by all held-out decisions."""
+    parts = zip(*(r.split(QUERY_BLOCK) for r in rows), strict=True)
+    return torch.cat([query(*block) for block in parts])
 
 
 def _per_episode_beliefs(log_p: torch.Tensor, episode: torch.Tensor, eta: float) -> torch.Tensor:
@@ -82,7 +92,7 @@ def capacity_study(
             test = splits[name][1]
             x, x_next = test["teammates"].float(), test["next_teammates"].float()
             s = spec.model_inputs(test["observation"].float(), x, test.get("ball", None), cfg.query)
-            log_p = torch.stack([m.log_likelihood(s, x, x_next) for m in models])  # [E, n]
+            log_p = torch.stack([_blocked(m.log_likelihood, s, x, x_next) for m in models])
             top1 += float((log_p.argmax(dim=0) == j).float().mean())
             episode, inverse = test["episode"].unique(return_inverse=True)
             summed = torch.zeros(len(names), len(episode)).index_add_(1, inverse, log_p)
@@ -91,7 +101,7 @@ def capacity_study(
             belief_true += float(belief[:, j].mean())
             belief_top1 += float((belief.argmax(dim=1) == j).float().mean())
             xy = list(spec.position_components)
-            moved = models[j].predict(s, x).reshape(len(s), -1, spec.components)[..., xy]
+            moved = _blocked(models[j].predict, s, x).reshape(len(s), -1, spec.components)[..., xy]
             actual = x_next.reshape(len(s), -1, spec.components)[..., xy]
             error += float((moved - actual).norm(dim=-1).mean())
         probe = splits[names[0]][1][:queries]

@@ -6,6 +6,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from plastic_torch import model_study
 from plastic_torch.model_study import _per_episode_beliefs, capacity_study, split_episodes
 from plastic_torch.selectors import belief_update
 from plastic_torch.teammate_model import TeammateModelConfig
@@ -58,3 +59,18 @@ def test_models_that_move_differently_are_told_apart():
     assert record["belief_top1"] == 1.0  # 0.6 against 0.4: the top pick is right
     with pytest.raises(ValueError, match="hold out"):
         split_episodes(data["left"], 100)
+
+
+def test_querying_in_blocks_gives_the_same_records(monkeypatch):
+    gen = torch.Generator().manual_seed(2)
+    data = {"left": _fake_type(-6.0, 60, gen), "right": _fake_type(6.0, 60, gen)}
+    config = TeammateModelConfig(neighbors=3)
+    timing = ("fit_s", "query_ms")
+
+    def study():
+        (record,) = capacity_study(data, [100], config, toy_spec(), test_episodes=20, queries=50)
+        return {k: v for k, v in record.items() if k not in timing}
+
+    whole = study()
+    monkeypatch.setattr(model_study, "QUERY_BLOCK", 7)  # 80 held-out decisions in 12 blocks
+    assert study() == whole
