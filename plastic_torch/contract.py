@@ -109,5 +109,15 @@ class TaskSpec:
         ball_scale = scale[xy]  # the first teammate's x and y scales
         return torch.cat((observation, relative / scale, ball_xy / ball_scale), dim=-1)
 
+    def matching_state(self, rows, query: str = "state") -> torch.Tensor:
+        """:meth:`model_inputs` of the ``observation``, ``teammates`` and (where held) ``ball``
+        entries of ``rows`` (collected transitions, or an env step's ``option``)."""
+        return self.model_inputs(
+            rows.get("observation").float(),
+            rows.get("teammates").float(),
+            rows.get("ball", None),
+            query,
+        )
+
     def to_dict(self) -> dict:
         return asdict(self)

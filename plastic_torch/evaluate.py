@@ -146,6 +146,7 @@ def run_trials(
     tracks_belief = hasattr(selector, "belief") or selector.needs_likelihoods
     belief_log = torch.zeros(n, episodes, selector.num_entries) if tracks_belief else None
     device = env.device
+    query = library.model_query if selector.needs_likelihoods else None
     td = env.reset()
     action = torch.zeros(n, dtype=torch.long, device=device)
     while bool((played < episodes).any()):
@@ -160,12 +161,7 @@ def run_trials(
             rows = decision.nonzero().squeeze(1)
             at = rows.to(device)
             option = out.get("option")[at]
-            s = spec.model_inputs(
-                option.get("observation"),
-                option.get("teammates"),
-                option.get("ball", None),
-                library.model_query,
-            )
+            s = spec.matching_state(option, query)
             p = library.likelihoods(s, option.get("teammates"), out.get("teammates")[at])
             likelihood = torch.zeros(n, len(library))
             likelihood[rows] = p.T.cpu()  # [E, H] -> [H, E]

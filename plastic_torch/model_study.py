@@ -91,7 +91,7 @@ def capacity_study(
         for j, name in enumerate(names):
             test = splits[name][1]
             x, x_next = test["teammates"].float(), test["next_teammates"].float()
-            s = spec.model_inputs(test["observation"].float(), x, test.get("ball", None), cfg.query)
+            s = spec.matching_state(test, cfg.query)
             log_p = torch.stack([_blocked(m.log_likelihood, s, x, x_next) for m in models])
             top1 += float((log_p.argmax(dim=0) == j).float().mean())
             episode, inverse = test["episode"].unique(return_inverse=True)
@@ -106,9 +106,7 @@ def capacity_study(
             error += float((moved - actual).norm(dim=-1).mean())
         probe = splits[names[0]][1][:queries]
         x = probe["teammates"].float()
-        s = spec.model_inputs(
-            probe["observation"].float(), x, probe.get("ball", None), config.query
-        )
+        s = spec.matching_state(probe, cfg.query)
         times = []
         for _ in range(5):
             t = time.perf_counter()

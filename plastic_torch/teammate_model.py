@@ -72,8 +72,7 @@ class TeammateModelConfig:
     """What the model matches on (:meth:`plastic_torch.contract.TaskSpec.model_inputs`):
     ``state``, the features and the teammates (the paper's state, with the teammates added);
     ``ball_relative``, the teammates' positions from the ball and the ball's position (a
-    variant; it pairs with ``prediction = "displacement"``, as the stored next states are where
-    the teammates went from other ball positions)."""
+    variant; with either prediction, measured in docs/results.md)."""
     compute_mode: str = "donot_use_mm_for_euclid_dist"
     """torch.cdist mode; the default is exact per pair, so any chunk size gives the same result.
     ``use_mm_for_euclid_dist`` ranks the stored rows by one matmul per block instead (fast; the

@@ -42,8 +42,6 @@ def fit_teammate_model(
     data: TensorDict, config: TeammateModelConfig, spec: TaskSpec
 ) -> NearestNeighborModel:
     """The nearest-neighbour model of the teammates' next states."""
-    teammates = data["teammates"].float()
-    ball = data.get("ball", None)
-    states = spec.model_inputs(data["observation"].float(), teammates, ball, config.query)
+    states = spec.matching_state(data, config.query)
     model = NearestNeighborModel(states.shape[1], spec.is_angle(), config)
-    return model.fit(states, teammates, data["next_teammates"].float())
+    return model.fit(states, data["teammates"].float(), data["next_teammates"].float())

@@ -122,7 +122,7 @@ class Identifiability:
     confusion: torch.Tensor  # [T, T] episodes: true type (row) classified as (column)
     decisions: int
     episodes: int
-    train_episodes: int = 0  # per type
+    train_episodes: int  # per type
 
     def to_markdown(self) -> str:
         lines = [
